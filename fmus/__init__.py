@@ -1,0 +1,1 @@
+"""The FMI layer: one thin pythonfmu slave per FMU over the pure packages, and the builder."""

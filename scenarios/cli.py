@@ -1,0 +1,84 @@
+"""The `remus-cosim` command line.
+
+Each subcommand is a thin front over a function of the packages; the
+function is imported only when its subcommand runs, so `--help` stays fast.
+User mistakes exit with status 2 and a message, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand -> (module, function, help). The function takes the parsed
+# argparse namespace and returns an exit status.
+SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
+    "build": ("fmus.build", "cli_build", "build every FMU into a folder"),
+    "run": ("scenarios.run", "cli_run", "run a scenario; write results, metrics and plots"),
+    "validate": ("scenarios.run", "cli_validate", "check a scenario file, list every problem"),
+    "info": ("scenarios.run", "cli_info", "print an FMU's interface"),
+    "export-ssp": ("scenarios.export", "cli_export_ssp", "write SSP 1.0 and OSP-IS files"),
+    "plot": ("scenarios.plots", "cli_plot", "draw the figures of a result folder"),
+    "report": ("scenarios.report", "cli_report", "one HTML page comparing result folders"),
+    "bench": ("scenarios.bench", "cli_bench", "measure speed, print ratios"),
+}
+
+
+def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
+    if name == "build":
+        p.add_argument("--out", default="build/fmus", help="folder for the .fmu files")
+        p.add_argument("--only", nargs="*", help="build only these FMUs (model names)")
+    elif name == "run":
+        p.add_argument("scenario", help="scenario TOML file")
+        p.add_argument("--out", required=True, help="result folder")
+        p.add_argument("--fmu-dir", default="build/fmus", help="where FMUs named in the scenario are")
+        p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE",
+                       help="override a parameter or start value (repeatable)")
+        p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+    elif name == "validate":
+        p.add_argument("scenario", help="scenario TOML file")
+        p.add_argument("--fmu-dir", default="build/fmus")
+        p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE")
+    elif name == "info":
+        p.add_argument("fmu", help="an .fmu file or a model name in --fmu-dir")
+        p.add_argument("--fmu-dir", default="build/fmus")
+    elif name == "export-ssp":
+        p.add_argument("scenario")
+        p.add_argument("--out", required=True, help="the .ssp file to write")
+        p.add_argument("--fmu-dir", default="build/fmus")
+    elif name == "plot":
+        p.add_argument("result_dir")
+    elif name == "report":
+        p.add_argument("result_dirs", nargs="+")
+        p.add_argument("--out", default="report.html")
+    elif name == "bench":
+        p.add_argument("--fmu-dir", default="build/fmus")
+        p.add_argument("--what", nargs="*", help="which benchmarks (default: all)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="remus-cosim",
+        description="REMUS AUV co-simulation: FMUs, scenarios, results.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (_, _, help_text) in SUBCOMMANDS.items():
+        _add_arguments(name, sub.add_parser(name, help=help_text, description=help_text))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    module_name, func_name, _ = SUBCOMMANDS[args.command]
+    func = getattr(importlib.import_module(module_name), func_name)
+    return int(func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,11 @@
+import subprocess
+import sys
+
+
+def test_help_lists_every_subcommand():
+    from scenarios.cli import SUBCOMMANDS
+
+    out = subprocess.run([sys.executable, "-m", "scenarios.cli", "--help"],
+                         capture_output=True, text=True, check=True).stdout
+    for name in SUBCOMMANDS:
+        assert name in out
