@@ -1,0 +1,54 @@
+"""The one interface every vehicle plant implements (Prestero's and Fossen's REMUS, the paper's models).
+
+The FMU layer and the monolithic benchmark loop talk to plants only through
+this, so a new plant needs no change elsewhere. Signs follow the project's
+convention (docs/architecture.md): positive rudder turns to port, positive
+stern plane pitches nose down; each plant maps its own model to this.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass
+class PlantInputs:
+    """Commands and environment for one communication step (held constant over it)."""
+
+    rudder: float = 0.0  # rad, positive: turn to port
+    stern_plane: float = 0.0  # rad, positive: nose down, dive
+    propeller_rpm: float = 0.0  # rpm, positive pushes forward
+    tau_ext: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N, N m, body frame
+    current_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s, NED
+
+
+@dataclass
+class PlantOutputs:
+    eta: np.ndarray  # [x, y, z, phi, theta, psi], m and rad
+    nu: np.ndarray  # [u, v, w, p, q, r], m/s and rad/s
+    eta_dot: np.ndarray  # J(eta) nu
+    depth: float  # m, = eta[2]
+    speed: float  # m/s, norm of the body velocity through the water
+    rudder_actual: float  # rad, after limit and lag
+    stern_plane_actual: float  # rad
+    propeller_rpm_actual: float  # rpm
+
+
+class Plant(Protocol):
+    """A plant is configuration only; its state is a plain float array the caller owns."""
+
+    n_states: int
+
+    def initial_state(self, eta0: np.ndarray, nu0: np.ndarray) -> np.ndarray:
+        """Full state vector (rigid body plus any actuator states) at rest in the given pose."""
+        ...
+
+    def step(self, x: np.ndarray, inputs: PlantInputs, t: float, h: float) -> np.ndarray:
+        """Advance the state over one communication step h; return a new array."""
+        ...
+
+    def outputs(self, x: np.ndarray, inputs: PlantInputs) -> PlantOutputs:
+        ...
