@@ -1,4 +1,4 @@
-"""The one interface every vehicle plant implements (Prestero's and Fossen's REMUS, the paper's models).
+"""The one interface every vehicle plant implements (Prestero, Fossen, the paper's models).
 
 The FMU layer and the monolithic benchmark loop talk to plants only through
 this, so a new plant needs no change elsewhere. Signs follow the project's
