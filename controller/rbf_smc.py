@@ -1,0 +1,267 @@
+"""The paper's adaptive RBF neural-network sliding-mode controller (RBF-SMC), sampled-data form.
+
+Law (paper Sec. 4, with the sign of s corrected, see shared notes paper.md):
+
+    e     = eta_d - eta,         s = de + Lambda e                       (Sec. 4, eq. 17)
+    f_hat = W^T h(x),            x = [e_i, de_i] per channel              (eq. 8-10)
+    tau   = f_hat + Kv s - v,    v = -(eps_N + b_d) sgn(s)               (eq. 15)
+    dW/dt = Gamma h s^T                                                  (eq. 16)
+
+Each controlled channel i has its own network (the paper's centre matrices
+have two rows: the input is [e_i, de_i]), so W holds one row of m weights
+per channel and the update of row i is dW_i/dt = Gamma_i h_i s_i.
+
+Options beyond the paper (all off in the paper presets):
+
+- robust term ``"sign"`` (paper), ``"sat"``: sat(s/phi), ``"tanh"``: tanh(s/phi);
+- leakage ``"sigma"``: dW_i/dt = Gamma_i (h_i s_i - sigma W_i) (Ioannou's
+  sigma-modification) or ``"e"``: dW_i/dt = Gamma_i (h_i s_i - sigma |s_i| W_i)
+  (Narendra's e-modification);
+- weight-norm projection: after each step, if ||W||_F > W_max, W is scaled
+  back onto the ball ||W||_F = W_max (the paper's bound ||W||_F <= W_max);
+- output limit tau_max per channel; with ``freeze_when_saturated`` the
+  weights of a channel whose tau was clipped are held for that step
+  (anti-windup). In ``auv_6dof`` the limits also include what the
+  actuators can give at the current speed (``AllocationParams.limits``).
+
+Sampled-data implementation (what ``step`` does over one communication step
+[t, t + h]): the outputs at t use the weights W_k and the measurement at t.
+Then h_i and s_i are held (zero-order hold, as the controller's inputs are
+over a co-simulation step) and the weight ODE is integrated EXACTLY over h:
+
+- no leakage: W_{k+1} = W_k + h Gamma h_i s_i  (forward Euler, which is
+  exact here because the right-hand side is constant over the step);
+- leakage with rate kappa_i = sigma (sigma-mod) or sigma |s_i| (e-mod), a
+  linear ODE with constant coefficients:
+  W_{k+1} = W_k + Gamma (h_i s_i - kappa_i W_k) (1 - exp(-Gamma kappa_i h)) / (Gamma kappa_i),
+
+then the projection. So the only discretisation error is the hold of h and s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .allocation import AllocationParams
+from .api import (
+    ChannelSignals,
+    ControllerOutputs,
+    ControllerState,
+    Measurement,
+    Reference,
+    assemble_outputs,
+    channel_signals,
+    per_channel,
+    resolve_channels,
+    saturate,
+)
+from .guidance import DepthToPitch
+from .rbf import RBF_INPUTS, RbfLayer, channel_input, paper_centres
+
+ROBUST_TERMS = ("sign", "sat", "tanh", "none")
+LEAKAGES = ("none", "sigma", "e")
+
+
+def robust_shape(kind: str, s: np.ndarray, phi: float) -> np.ndarray:
+    """sgn(s), sat(s/phi), tanh(s/phi) or 0."""
+    if kind == "sign":
+        return np.sign(s)
+    if kind == "sat":
+        return np.clip(s / phi, -1.0, 1.0)
+    if kind == "tanh":
+        return np.tanh(s / phi)
+    if kind == "none":
+        return np.zeros_like(s)
+    raise ValueError(f"robust must be one of {ROBUST_TERMS}, got {kind!r}")
+
+
+def _phi1(x: np.ndarray) -> np.ndarray:
+    """(1 - exp(-x)) / x, with its limit 1 at x = 0."""
+    x = np.asarray(x, dtype=float)
+    out = np.ones_like(x)
+    big = np.abs(x) > 1e-8
+    out[big] = -np.expm1(-x[big]) / x[big]
+    out[~big] = 1.0 - x[~big] / 2.0
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class RbfSmc:
+    """RBF-SMC controller configuration (frozen). Gains are scalars (same for every
+    channel), per-channel vectors, or diagonal matrices (the paper writes 2 I)."""
+
+    mode: str = "custom"
+    channels: tuple[int, ...] | None = None
+    Lambda: object = 2.0  # 1/s
+    Kv: object = 100.0  # N s/m (N m s/rad)
+    eps_N: object = 0.75  # N, bound of the network approximation error
+    b_d: object = 0.25  # N, bound of the disturbance
+    Gamma: object = 15.0  # adaptation gain (paper silent; project default)
+    centres: object = field(default_factory=lambda: paper_centres(0.05 * np.array([-1.0, 0, 1])))
+    widths: object = 1.0
+    rbf_input: str = "e_de"
+    rbf_input_scale: object = None
+    robust: str = "sign"
+    phi: float = 0.05  # boundary-layer width of sat/tanh, in units of s
+    leakage: str = "none"
+    sigma: float = 0.0
+    W_max: float | None = None
+    tau_max: object = None
+    freeze_when_saturated: bool = True
+    W0: object = 0.0
+    depth_loop: DepthToPitch = field(default_factory=DepthToPitch)
+    alloc: AllocationParams | None = None
+    name: str = "rbf_smc"
+
+    def __post_init__(self):
+        ch = resolve_channels(self.mode, self.channels)
+        n = len(ch)
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        set_("channels", ch)
+        set_("Lambda", per_channel("Lambda", self.Lambda, n, positive=True))
+        set_("Kv", per_channel("Kv", self.Kv, n))
+        set_("eps_N", per_channel("eps_N", self.eps_N, n))
+        set_("b_d", per_channel("b_d", self.b_d, n))
+        set_("Gamma", per_channel("Gamma", self.Gamma, n))
+        layer = RbfLayer(self.centres, self.widths)
+        set_("centres", layer.centres)
+        set_("widths", layer.widths)
+        set_("_layer", layer)
+        if self.rbf_input not in RBF_INPUTS:
+            raise ValueError(f"rbf_input must be one of {RBF_INPUTS}, got {self.rbf_input!r}")
+        n_in = 2 if self.rbf_input == "e_de" else 5
+        if layer.n_in != n_in:
+            raise ValueError(f"centres have {layer.n_in} rows but rbf_input={self.rbf_input!r} "
+                             f"needs {n_in} (use rbf.paper_centres(row, {n_in}))")
+        if self.robust not in ROBUST_TERMS:
+            raise ValueError(f"robust must be one of {ROBUST_TERMS}, got {self.robust!r}")
+        if self.robust in ("sat", "tanh") and not self.phi > 0:
+            raise ValueError(f"phi must be positive for robust={self.robust!r}, got {self.phi}")
+        if self.leakage not in LEAKAGES:
+            raise ValueError(f"leakage must be one of {LEAKAGES}, got {self.leakage!r}")
+        if self.leakage != "none" and not self.sigma > 0:
+            raise ValueError(f"sigma must be positive with leakage={self.leakage!r}")
+        if self.W_max is not None and not self.W_max > 0:
+            raise ValueError(f"W_max must be positive or None, got {self.W_max}")
+        set_("tau_max", per_channel("tau_max", self.tau_max, n, positive=True, allow_none=True))
+        W0 = np.asarray(self.W0, dtype=float)
+        W0 = np.broadcast_to(W0, (n, layer.n_nodes)).copy() if W0.ndim == 0 else W0
+        if W0.shape != (n, layer.n_nodes):
+            raise ValueError(f"W0 must be a scalar or ({n}, {layer.n_nodes}), got {W0.shape}")
+        set_("W0", W0)
+        if self.mode == "auv_6dof" and self.alloc is None:
+            set_("alloc", AllocationParams())
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.channels)
+
+    @property
+    def n_nodes(self) -> int:
+        return self._layer.n_nodes
+
+    def replace(self, **kw) -> RbfSmc:
+        """A copy with some fields changed (re-validated)."""
+        return replace(self, **kw)
+
+    def initial_state(self) -> ControllerState:
+        n = self.n_channels
+        return ControllerState(W=self.W0.copy(), z=np.zeros(n), filt=np.zeros(n), k=0)
+
+    # -- pieces of the law, public so tests and users can check them ----------------
+    def sliding(self, sig: ChannelSignals) -> np.ndarray:
+        """s = de + Lambda e (s = e for first-order channels: surge speed)."""
+        return np.where(sig.first_order, sig.e, sig.de + self.Lambda * sig.e)
+
+    def activations(self, sig: ChannelSignals) -> np.ndarray:
+        """h_i for every channel, shape (n_ch, m)."""
+        return np.array([
+            self._layer.activations(channel_input(
+                self.rbf_input, sig.e[i], sig.de[i], sig.x_d[i], sig.x_d_dot[i],
+                sig.x_d_ddot[i], self.rbf_input_scale))
+            for i in range(self.n_channels)])
+
+    def bounds(self, meas: Measurement):
+        lo = hi = None
+        if self.tau_max is not None:
+            lo, hi = -self.tau_max, self.tau_max.copy()
+        if self.mode == "auv_6dof":
+            alo, ahi = self.alloc.limits(meas.nu[0])  # (X, M, N), channel order (0, 4, 5)
+            lo = alo if lo is None else np.maximum(lo, alo)
+            hi = ahi if hi is None else np.minimum(hi, ahi)
+        return lo, hi
+
+    def advance_weights(self, W: np.ndarray, H: np.ndarray, s: np.ndarray, h: float,
+                        active: np.ndarray) -> np.ndarray:
+        """Exact ZOH integration of the adaptive law over h (module docstring)."""
+        g = self.Gamma[:, None]
+        if self.leakage == "none":
+            W_new = W + h * g * H * s[:, None]
+        else:
+            kappa = self.sigma * (np.abs(s) if self.leakage == "e" else np.ones_like(s))
+            a = g * kappa[:, None]
+            W_new = W + g * (H * s[:, None] - kappa[:, None] * W) * h * _phi1(a * h)
+        W_new = np.where(active[:, None], W_new, W)
+        if self.W_max is not None:
+            nrm = np.linalg.norm(W_new)
+            if nrm > self.W_max:
+                W_new = W_new * (self.W_max / nrm)
+        return W_new
+
+    def step(self, state: ControllerState, meas: Measurement, ref: Reference, t: float,
+             h: float) -> tuple[ControllerState, ControllerOutputs]:
+        """Outputs at t from W_k; advance the state to t + h. Does not mutate ``state``."""
+        if not (np.isfinite(h) and h >= 0):
+            raise ValueError(f"{self.name}.step: h must be finite and >= 0, got {h}")
+        sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop)
+        s = self.sliding(sig)
+        H = self.activations(sig)
+        W = state.W
+        f_hat = np.sum(W * H, axis=1)
+        tau_raw = f_hat + self.Kv * s + (self.eps_N + self.b_d) * robust_shape(
+            self.robust, s, self.phi)
+        tau, sat = saturate(tau_raw, *self.bounds(meas))
+        active = ~sat if self.freeze_when_saturated else np.ones_like(sat)
+        W_new = self.advance_weights(W, H, s, h, active)
+        new = ControllerState(W=W_new, z=state.z.copy(), filt=state.filt.copy(), k=state.k + 1)
+        out = assemble_outputs(self.mode, self.channels, tau, s, f_hat, np.linalg.norm(W),
+                               meas, sig, self.alloc)
+        return new, out
+
+
+# -- presets: the paper's values (Sec. 5.1 and 5.2); Gamma = 15 and W(0) = 0 are ours -----
+
+#: Steering, paper Sec. 5.1: 7 nodes, b = 1, Lambda = 2 I, Kv = 100 I, eps_N = 0.75,
+#: b_d = 0.25, centres 0.05 [-1.5 .. 1.5] (two equal rows).
+PAPER_STEERING = RbfSmc(
+    mode="paper_steering", Lambda=2.0, Kv=100.0, eps_N=0.75, b_d=0.25, Gamma=15.0,
+    centres=paper_centres(0.05 * np.array([-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5])),
+    widths=1.0, robust="sign", name="PAPER_STEERING")
+
+#: Diving, paper Sec. 5.2: 5 nodes, b = 3, Lambda = 2 I, Kv = 100 I, eps_N = 0.5,
+#: b_d = 0.1, centres 0.05 [-1 .. 1] (two equal rows).
+PAPER_DIVING = RbfSmc(
+    mode="paper_diving", Lambda=2.0, Kv=100.0, eps_N=0.5, b_d=0.1, Gamma=15.0,
+    centres=paper_centres(0.05 * np.array([-1.0, -0.5, 0.0, 0.5, 1.0])),
+    widths=3.0, robust="sign", name="PAPER_DIVING")
+
+#: Real vehicle (ours, not the paper's): channels surge speed, pitch, heading.
+#: Gains sized to the fin authority at 1.5 m/s (|N|, |M| <= 6.15 * 1.5^2 * 0.237 = 3.3 N m),
+#: tanh boundary layer against chattering fins, the diving network layout.
+AUV_6DOF = RbfSmc(
+    mode="auv_6dof", Lambda=[1.0, 1.0, 0.5], Kv=[20.0, 10.0, 10.0], eps_N=[0.2, 0.1, 0.1],
+    b_d=0.0, Gamma=[5.0, 2.0, 2.0],
+    centres=paper_centres(0.05 * np.array([-1.0, -0.5, 0.0, 0.5, 1.0])),
+    widths=3.0, robust="tanh", phi=0.05, name="AUV_6DOF")
+
+PRESETS = {"paper_steering": PAPER_STEERING, "paper_diving": PAPER_DIVING,
+           "auv_6dof": AUV_6DOF}
+
+
+def preset(mode: str, **overrides) -> RbfSmc:
+    """The mode's preset, with overrides (e.g. preset("paper_steering", Gamma=100))."""
+    if mode not in PRESETS:
+        raise ValueError(f"no RBF-SMC preset for mode {mode!r}; presets: {sorted(PRESETS)}")
+    return PRESETS[mode].replace(**overrides) if overrides else PRESETS[mode]
