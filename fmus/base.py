@@ -1,0 +1,343 @@
+"""The base slave: all the FMI work, so each FMU slave only reads inputs, steps, writes outputs.
+
+A concrete slave declares ``PORTS`` (see ``fmus.ports``), a one-line
+``MODEL_DESCRIPTION``, an HTML fragment ``DOC_EQUATIONS`` and implements
+
+- ``setup()``: at fmi2ExitInitializationMode, build the library objects from
+  the parameters (``self.v``), set the initial state and initial outputs;
+  raise ``ParameterProblem`` for an impossible parameter;
+- ``step(t, h)``: one communication step; raise ``Diverged`` instead of
+  committing a non-finite state;
+- ``internal_state()`` / ``restore_internal_state(d)``: the complete state
+  that is not an FMI variable (integrator state, weights, random generator),
+  through ``encode`` / ``decode_like``.
+
+The base handles registration and storage (``self.v``: FMI name -> value),
+parameter checks (NaN, min/max, choices) with a log message naming the
+variable and value, NaN inputs (the step is refused: fmi2Discard with a
+message), divergence (fmi2Discard with a message), FMU state get/set and
+serialisation (JSON, so numpy arrays and generators are encoded), and the
+modelDescription.xml (``to_xml``, called by the builder).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from typing import Any
+from xml.etree.ElementTree import Element, SubElement, tostring
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from pythonfmu._version import __version__ as PYTHONFMU_VERSION
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+from . import __version__
+from .ports import UNITS, Port, base_name, check_table
+
+_VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+class ParameterProblem(ValueError):
+    """An impossible parameter; the message names the variable and its value."""
+
+
+class Diverged(ArithmeticError):
+    """The state became non-finite or left its admissible range during a step."""
+
+
+# ---------------------------------------------------------------- state codec
+def encode(obj: Any) -> Any:
+    """A JSON-safe copy of nested dicts/lists/tuples/dataclasses/ndarrays/generators.
+
+    Floats survive JSON exactly (repr round-trips); NaN and inf are written as
+    Python's json does. Generators keep their whole bit-generator state.
+    """
+    if isinstance(obj, np.ndarray):
+        return {"__ndarray__": obj.tolist(), "dtype": str(obj.dtype), "shape": list(obj.shape)}
+    if isinstance(obj, np.random.Generator):
+        return {"__generator__": type(obj.bit_generator).__name__,
+                "state": encode(obj.bit_generator.state)}
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {"__dataclass__": {f.name: encode(getattr(obj, f.name))
+                                  for f in dataclasses.fields(obj)}}
+    if isinstance(obj, dict):
+        return {str(k): encode(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [encode(v) for v in obj]
+    if obj is None or isinstance(obj, bool | int | float | str):
+        return obj
+    raise TypeError(f"cannot encode {type(obj).__name__} in the FMU state")
+
+
+def decode_like(template: Any, enc: Any) -> Any:
+    """Rebuild an object of the same shape and types as ``template`` from ``encode`` output."""
+    if isinstance(enc, dict) and "__ndarray__" in enc:
+        return np.array(enc["__ndarray__"], dtype=enc["dtype"]).reshape(enc["shape"])
+    if isinstance(enc, dict) and "__generator__" in enc:
+        bitgen = getattr(np.random, enc["__generator__"])()
+        bitgen.state = decode_like(None, enc["state"])
+        return np.random.Generator(bitgen)
+    if isinstance(enc, dict) and "__dataclass__" in enc:
+        fields = enc["__dataclass__"]
+        kwargs = {k: decode_like(getattr(template, k, None), v) for k, v in fields.items()}
+        return dataclasses.replace(template, **kwargs)
+    if isinstance(enc, dict):
+        t = template if isinstance(template, dict) else {}
+        return {k: decode_like(t.get(k), v) for k, v in enc.items()}
+    if isinstance(enc, list):
+        if isinstance(template, tuple):
+            return tuple(decode_like(a, b) for a, b in zip(template, enc, strict=True))
+        t = template if isinstance(template, list) else [None] * len(enc)
+        return [decode_like(a, b) for a, b in zip(t, enc, strict=False)]
+    return enc
+
+
+# ---------------------------------------------------------------- the slave
+class PortSlave(Fmi2Slave):
+    """Base of every FMU slave here; see the module docstring for the contract."""
+
+    PORTS: tuple[Port, ...] = ()
+    MODEL_DESCRIPTION = ""
+    DOC_EQUATIONS = ""  # HTML fragment for documentation/index.html
+    DEFAULT_EXPERIMENT = (0.0, 100.0, 0.01)  # start, stop, step size [s]
+
+    AUTHOR = "remus-cosim contributors"
+    LICENSE = "MIT"
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        check_table(self.PORTS)
+        self.modelName = type(self).__name__
+        self.description = self.MODEL_DESCRIPTION
+        self.version = __version__
+        self.v: dict[str, Any] = {p.name: p.default for p in self.PORTS}
+        self._by_name = {p.name: p for p in self.PORTS}
+        self._vectors: dict[str, list[str]] = {}
+        for p in self.PORTS:
+            base, idx = base_name(p.name)
+            if idx is not None:
+                self._vectors.setdefault(base, []).append(p.name)
+            self._register(p)
+        self._real_inputs = [p.name for p in self.PORTS
+                             if p.causality == "input" and p.type == "Real"]
+        self.initialized = False
+
+    def _register(self, p: Port) -> None:
+        conv = _CONVERT[p.type]
+
+        def getter(n=p.name):
+            return self.v[n]
+
+        def setter(value, n=p.name):
+            self.v[n] = conv(value)
+
+        var = _VAR_CLASSES[p.type](
+            p.name, causality=getattr(Fmi2Causality, p.causality),
+            variability=getattr(Fmi2Variability, p.fmi_variability),
+            initial=None if p.fmi_initial is None else getattr(Fmi2Initial, p.fmi_initial),
+            description=p.description, getter=getter,
+            setter=None if p.causality == "output" else setter)
+        self.register_variable(var, nested=False)
+
+    # ------------------------------------------------------------ access helpers
+    def vec(self, base: str) -> np.ndarray:
+        """The vector port ``base[1..n]`` as a float array (a copy)."""
+        return np.array([self.v[n] for n in self._vectors[base]], dtype=float)
+
+    def set_vec(self, base: str, values: Any) -> None:
+        names = self._vectors[base]
+        values = np.asarray(values, dtype=float).reshape(-1)
+        if values.size != len(names):
+            raise ValueError(f"{base}: {values.size} values for {len(names)} ports")
+        for n, x in zip(names, values, strict=True):
+            self.v[n] = float(x)
+
+    def set_outputs(self, **values: Any) -> None:
+        """Write outputs by name: vectors by their base name, scalars directly."""
+        for k, x in values.items():
+            if k in self._vectors:
+                self.set_vec(k, x)
+            else:
+                self.v[k] = float(x)
+
+    # ------------------------------------------------------------ hooks to override
+    def setup(self) -> None:
+        raise NotImplementedError
+
+    def step(self, t: float, h: float) -> None:
+        raise NotImplementedError
+
+    def internal_state(self) -> dict[str, Any]:
+        return {}
+
+    def restore_internal_state(self, state: dict[str, Any]) -> None:
+        return None
+
+    # ------------------------------------------------------------ FMI life cycle
+    def _fail(self, message: str, status: Fmi2Status = Fmi2Status.error) -> None:
+        self.log(f"{self.instance_name}: {message}", status)
+
+    def check_parameters(self) -> list[str]:
+        """Every parameter problem at once: non-finite, outside min/max, not a choice."""
+        problems = []
+        for p in self.PORTS:
+            if p.causality != "parameter":
+                continue
+            x = self.v[p.name]
+            if p.type == "Real" and not math.isfinite(x):
+                problems.append(f"parameter {p.name} = {x!r} is not finite")
+                continue
+            if p.min is not None and x < p.min:
+                problems.append(f"parameter {p.name} = {x!r} is below its minimum {p.min!r}")
+            if p.max is not None and x > p.max:
+                problems.append(f"parameter {p.name} = {x!r} is above its maximum {p.max!r}")
+            if p.choices is not None and x not in p.choices:
+                problems.append(f"parameter {p.name} = {x!r} is not one of {list(p.choices)}")
+        return problems
+
+    def exit_initialization_mode(self) -> None:
+        problems = self.check_parameters()
+        if not problems:
+            try:
+                self.setup()
+            except (ParameterProblem, ValueError) as exc:
+                problems = [str(exc)]
+        if problems:
+            message = "initialization failed: " + "; ".join(problems)
+            self._fail(message)
+            raise ParameterProblem(message)
+        self.initialized = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        bad = [f"{n} = {self.v[n]!r}" for n in self._real_inputs
+               if not math.isfinite(self.v[n])]
+        if bad:
+            self._fail(f"step at t = {current_time!r} refused: non-finite input "
+                       + ", ".join(bad), Fmi2Status.discard)
+            return False
+        try:
+            self.step(current_time, step_size)
+        except Diverged as exc:
+            self._fail(f"step at t = {current_time!r} discarded: {exc}", Fmi2Status.discard)
+            return False
+        return True
+
+    # ------------------------------------------------------------ FMU state
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {"v": dict(self.v), "initialized": self.initialized,
+                "internal": encode(self.internal_state())}
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        self.v = dict(state["v"])
+        self.initialized = state["initialized"]
+        if self.initialized:
+            self.restore_internal_state(decode_like(self.internal_state(), state["internal"]))
+
+    # pythonfmu's default (JSON of the dict above) is kept for serialisation:
+    # the dict is JSON-safe by construction (encode).
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return json.dumps(state).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
+        return json.loads(data.decode("utf-8"))
+
+    # ------------------------------------------------------------ modelDescription
+    def to_xml(self, model_options: dict[str, Any] | None = None) -> Element:
+        """The whole modelDescription from the port table (replaces pythonfmu's).
+
+        The GUID is a hash of the bundled package name (which carries the hash
+        of the bundled sources, see fmus.build) and of the interface, so the
+        same sources give the same GUID and the XML carries no build date.
+        """
+        root = Element("fmiModelDescription", {
+            "fmiVersion": "2.0",
+            "modelName": self.modelName,
+            "guid": "GUID",
+            "description": self.MODEL_DESCRIPTION,
+            "author": self.AUTHOR,
+            "version": __version__,
+            "license": self.LICENSE,
+            "generationTool": f"remus-cosim {__version__} (pythonfmu {PYTHONFMU_VERSION})",
+            "variableNamingConvention": "structured",
+            "numberOfEventIndicators": "0",
+        })
+        SubElement(root, "CoSimulation", {
+            "modelIdentifier": self.modelName,
+            "needsExecutionTool": "true",  # a Python interpreter with numpy
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "maxOutputDerivativeOrder": "0",
+            "canRunAsynchronuously": "false",
+            "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "true",
+            "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true",
+            "providesDirectionalDerivative": "false",
+        })
+        units = SubElement(root, "UnitDefinitions")
+        for u in sorted({p.unit for p in self.PORTS if p.type == "Real"}):
+            exps, factor = UNITS[u]
+            el = SubElement(units, "Unit", {"name": u})
+            attrs = {k: str(exps[k]) for k in BASE_UNITS if k in exps}
+            if factor != 1.0:
+                attrs["factor"] = repr(factor)
+            SubElement(el, "BaseUnit", attrs)
+        cats = SubElement(root, "LogCategories")
+        for name, text in self.log_categories.items():
+            SubElement(cats, "Category", {"name": name, "description": text})
+        t0, t1, h = self.DEFAULT_EXPERIMENT
+        SubElement(root, "DefaultExperiment",
+                   {"startTime": repr(t0), "stopTime": repr(t1), "stepSize": repr(h)})
+        mv = SubElement(root, "ModelVariables")
+        for vr, p in enumerate(self.PORTS):
+            attrs = {"name": p.name, "valueReference": str(vr), "description": p.description,
+                     "causality": p.causality, "variability": p.fmi_variability}
+            if p.fmi_initial is not None:
+                attrs["initial"] = p.fmi_initial
+            sv = SubElement(mv, "ScalarVariable", attrs)
+            tattrs: dict[str, str] = {}
+            if p.type == "Real":
+                tattrs["unit"] = p.unit
+            if p.start is not None:
+                tattrs["start"] = _fmt(p.type, p.start)
+            if p.min is not None:
+                tattrs["min"] = _fmt(p.type, p.min)
+            if p.max is not None:
+                tattrs["max"] = _fmt(p.type, p.max)
+            SubElement(sv, p.type, tattrs)
+        ms = SubElement(root, "ModelStructure")
+        index = {p.name: i + 1 for i, p in enumerate(self.PORTS)}
+        outs = [p for p in self.PORTS if p.causality == "output"]
+        params = " ".join(str(index[p.name]) for p in self.PORTS if p.causality == "parameter")
+        if outs:
+            el = SubElement(ms, "Outputs")
+            for p in outs:  # no direct feedthrough: outputs change only in doStep
+                SubElement(el, "Unknown", {"index": str(index[p.name]), "dependencies": ""})
+            el = SubElement(ms, "InitialUnknowns")
+            for p in outs:  # initial outputs are computed from the parameters
+                SubElement(el, "Unknown", {"index": str(index[p.name]), "dependencies": params})
+        package = type(self).__module__.split(".")[0]
+        digest = hashlib.sha256(package.encode() + b"\0" + tostring(root)).hexdigest()
+        d = digest
+        root.set("guid", f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}")
+        return root
+
+
+def _fmt(type_: str, x: Any) -> str:
+    if type_ == "Real":
+        return repr(float(x))
+    if type_ == "Integer":
+        return str(int(x))
+    if type_ == "Boolean":
+        return "true" if x else "false"
+    return str(x)

@@ -1,0 +1,300 @@
+"""Build the FMUs: bundle the pure packages under a unique name, write a valid FMI 2.0 CS archive.
+
+Why the renaming (docs/architecture.md, "Bundling"): every FMU in one
+process shares ``sys.modules``, so two FMUs that bundle a package called
+``plant`` would silently both run whichever copy was imported first. Each FMU
+therefore carries its code as ``resources/<bundle>/{plant,controller,fmus}``
+with ``<bundle> = remus_<model>_<hash of the bundled sources>``; the absolute
+imports ``plant.``, ``controller.`` and ``fmus.`` of the copied files are
+rewritten to ``<bundle>.plant.`` etc. (relative imports need nothing). The
+slave script ``resources/<Model>_<hash>.py`` is unique in the same way.
+
+The archive is laid out as pythonfmu 0.7.0 lays it out (its runtime library
+under ``binaries/``, its Python modules in ``resources/pythonfmu/``, the slave
+module name in ``resources/slavemodule.txt``), but written here, so the
+modelDescription comes from the slave's own ``to_xml`` (the port table) and
+the archive is reproducible: same sources, same bytes, same GUID.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import html
+import importlib
+import re
+import sys
+import tempfile
+import time
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.dom.minidom import parseString
+from xml.etree.ElementTree import tostring
+
+import pythonfmu
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHONFMU_DIR = Path(pythonfmu.__file__).resolve().parent
+REWRITTEN = ("plant", "controller", "fmus")
+# the fmus runtime every FMU needs besides its own model module
+FMUS_RUNTIME = ("__init__.py", "ports.py", "base.py", "models/__init__.py")
+ZIP_DATE = (2020, 1, 1, 0, 0, 0)  # fixed timestamps: reproducible archives
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    name: str  # FMI model name = file name
+    module: str  # module inside fmus/models/
+    packages: tuple[str, ...]  # pure packages to bundle
+    extra: tuple[str, ...] = ()  # shared modules of fmus/models/ it imports
+
+
+MODELS: dict[str, ModelSpec] = {s.name: s for s in (
+    ModelSpec("OceanCurrent", "ocean_current", ("plant",)),
+    ModelSpec("Reference", "reference", ("plant", "controller")),
+    ModelSpec("RemusPlant", "remus_plant", ("plant",), ("plant_base",)),
+    ModelSpec("RemusFossenPlant", "fossen_plant", ("plant",), ("plant_base",)),
+    ModelSpec("RbfSmcController", "rbf_smc", ("plant", "controller"), ("controller_base",)),
+    ModelSpec("PidController", "pid", ("plant", "controller"), ("controller_base",)),
+)}
+
+
+class BuildError(RuntimeError):
+    """The FMU cannot be built; the message says which model and why."""
+
+
+def available_models(src_root: Path = ROOT) -> list[str]:
+    """Models whose slave module exists in this source tree (others wait for their library)."""
+    models = src_root / "fmus" / "models"
+    return [n for n, s in MODELS.items() if (models / f"{s.module}.py").exists()]
+
+
+# ------------------------------------------------------------------ sources
+def _bundle_files(spec: ModelSpec, src_root: Path) -> dict[str, bytes]:
+    """Relative path (under the bundle package) -> original bytes."""
+    files: dict[str, bytes] = {}
+    for pkg in spec.packages:
+        base = src_root / pkg
+        if not base.is_dir():
+            raise BuildError(f"{spec.name}: package {pkg}/ not found under {src_root}")
+        for f in sorted(base.rglob("*")):
+            if f.is_file() and "__pycache__" not in f.parts and f.suffix not in (".pyc", ".pyo"):
+                files[f"{pkg}/{f.relative_to(base).as_posix()}"] = f.read_bytes()
+    for rel in (*FMUS_RUNTIME, *(f"models/{m}.py" for m in spec.extra),
+                f"models/{spec.module}.py"):
+        f = src_root / "fmus" / rel
+        if not f.is_file():
+            raise BuildError(f"{spec.name}: {f} not found")
+        files[f"fmus/{rel}"] = f.read_bytes()
+    return files
+
+
+def source_hash(spec: ModelSpec, files: dict[str, bytes]) -> str:
+    h = hashlib.sha256(f"{spec.name}\0pythonfmu {pythonfmu.__version__}\0".encode())
+    for rel in sorted(files):
+        h.update(rel.encode() + b"\0" + hashlib.sha256(files[rel]).digest())
+    return h.hexdigest()[:12]
+
+
+def rewrite_imports(source: str, bundle: str, where: str) -> str:
+    """Prefix absolute imports of plant/controller/fmus with ``bundle.``.
+
+    Only ``from X[.y] import z`` and ``import X.y as z`` are rewritten; a bare
+    ``import plant.y`` would bind the name ``plant`` and is refused.
+    """
+    tree = ast.parse(source, filename=where)
+    lines = source.splitlines(keepends=True)
+    edits: list[tuple[int, str, str]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            top = node.module.split(".")[0]
+            if top in REWRITTEN:
+                edits.append((node.lineno - 1, f"from {node.module}",
+                              f"from {bundle}.{node.module}"))
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                top = alias.name.split(".")[0]
+                if top not in REWRITTEN:
+                    continue
+                if alias.asname is None:
+                    raise BuildError(f"{where}:{node.lineno}: 'import {alias.name}' without 'as'; "
+                                     f"write 'from {alias.name} import ...' so it can be bundled")
+                edits.append((node.lineno - 1, f"import {alias.name}",
+                              f"import {bundle}.{alias.name}"))
+    for lineno, old, new in edits:
+        pattern = re.compile(r"\b" + re.escape(old) + r"\b")
+        lines[lineno], n = pattern.subn(new, lines[lineno], count=1)
+        if n != 1:
+            raise BuildError(f"{where}:{lineno + 1}: cannot rewrite {old!r} (split over lines?)")
+    return "".join(lines)
+
+
+def _slave_script(spec: ModelSpec, bundle: str) -> str:
+    # The one class in this module's namespace is the slave: pythonfmu's
+    # runtime picks the Fmi2Slave subclass it finds here.
+    return (
+        f'"""FMU entry point of {spec.name}; generated by fmus.build, bundle {bundle}."""\n\n'
+        "import importlib as _importlib\n\n\n"
+        f"class {spec.name}(_importlib.import_module(\n"
+        f'        "{bundle}.fmus.models.{spec.module}").{spec.name}):\n'
+        f'    """{spec.name} as bundled in {bundle}."""\n'
+    )
+
+
+# ------------------------------------------------------------------ documentation
+def documentation_html(cls: type) -> str:
+    """documentation/index.html: description, equations, port table."""
+    rows = []
+    for vr, p in enumerate(cls.PORTS):
+        rng = ""
+        if p.min is not None or p.max is not None:
+            rng = f"[{'' if p.min is None else p.min}, {'' if p.max is None else p.max}]"
+        start = "" if p.start is None else p.start
+        rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in (
+            p.name, vr, p.causality, p.fmi_variability, p.type, p.unit or "", start, rng,
+            p.description)) + "</tr>")
+    header = "".join(f"<th>{h}</th>" for h in (
+        "name", "value reference", "causality", "variability", "type", "unit", "start",
+        "range", "description"))
+    name = cls.__name__
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{name}</title>
+<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}
+table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:2px 6px;font-size:90%}}
+code,pre{{background:#f4f4f4}}</style></head><body>
+<h1>{name}</h1>
+<p>{html.escape(cls.MODEL_DESCRIPTION)}</p>
+<p>FMI 2.0 co-simulation FMU built by remus-cosim with pythonfmu {pythonfmu.__version__}.
+It runs Python: the importing process needs a Python 3.11 interpreter with numpy
+(see docs/fmus.md, "Using the FMUs in other tools"). Conventions: SI units and radians;
+NED earth frame; body axes x forward, y starboard, z down;
+eta = [x, y, z, phi, theta, psi], nu = [u, v, w, p, q, r], tau = [X, Y, Z, K, M, N].
+Positive rudder turns to port, positive stern plane pitches nose down (a dive).
+Outputs are computed in doStep from the inputs held over the step (no direct
+feedthrough); the initial outputs are available after fmi2ExitInitializationMode.</p>
+<h2>Equations</h2>
+{cls.DOC_EQUATIONS}
+<h2>Ports</h2>
+<table><tr>{header}</tr>
+{chr(10).join(rows)}
+</table></body></html>
+"""
+
+
+# ------------------------------------------------------------------ build
+def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT) -> Path:
+    """Build one FMU into ``out_dir/<model>.fmu`` from the sources under ``src_root``."""
+    if model not in MODELS:
+        raise BuildError(f"unknown FMU {model!r}; known: {', '.join(MODELS)}")
+    spec = MODELS[model]
+    src_root = Path(src_root).resolve()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    originals = _bundle_files(spec, src_root)
+    digest = source_hash(spec, originals)
+    bundle = f"remus_{spec.name.lower()}_{digest}"
+    slave_module = f"{spec.name}_{digest}"
+
+    files: dict[str, bytes] = {}  # archive path -> bytes
+    res = "resources"
+    files[f"{res}/{bundle}/__init__.py"] = (
+        f'"""Bundled sources of {spec.name} (remus-cosim); hash {digest}."""\n').encode()
+    for rel, data in originals.items():
+        if rel.endswith(".py"):
+            data = rewrite_imports(data.decode(), bundle, f"{rel}").encode()
+        files[f"{res}/{bundle}/{rel}"] = data
+    files[f"{res}/{slave_module}.py"] = _slave_script(spec, bundle).encode()
+    files[f"{res}/slavemodule.txt"] = slave_module.encode()
+    for f in sorted(PYTHONFMU_DIR.glob("*.py")):
+        files[f"{res}/pythonfmu/{f.name}"] = f.read_bytes()
+    bins = PYTHONFMU_DIR / "resources" / "binaries"
+    for f in sorted(bins.rglob("*")):
+        if f.suffix in (".so", ".dll", ".dylib"):
+            files[f"binaries/{f.parent.name}/{spec.name}{f.suffix}"] = f.read_bytes()
+
+    with tempfile.TemporaryDirectory(prefix="remus_build_") as tmp:
+        staged = Path(tmp)
+        for arc, data in files.items():
+            if arc.startswith(f"{res}/") and arc.endswith(".py"):
+                p = staged / arc[len(res) + 1:]
+                p.parent.mkdir(parents=True, exist_ok=True)
+                p.write_bytes(data)
+        for arc, data in files.items():  # data files (plant/data/*.toml) for setup code
+            if arc.startswith(f"{res}/{bundle}/") and not arc.endswith(".py"):
+                p = staged / arc[len(res) + 1:]
+                p.parent.mkdir(parents=True, exist_ok=True)
+                p.write_bytes(data)
+        cls, xml = _describe(staged, slave_module, spec.name)
+    files["documentation/index.html"] = documentation_html(cls).encode()
+    files["modelDescription.xml"] = parseString(tostring(xml, "utf-8")).toprettyxml(
+        indent="  ", encoding="UTF-8")
+
+    target = out_dir / f"{spec.name}.fmu"
+    tmp_target = target.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp_target, "w", zipfile.ZIP_DEFLATED) as z:
+        for arc in sorted(files):
+            info = zipfile.ZipInfo(arc, ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, files[arc])
+    tmp_target.replace(target)
+    return target
+
+
+def _describe(staged: Path, slave_module: str, name: str):
+    """Import the staged slave, ask it for its modelDescription, then forget the modules.
+
+    Forgetting matters: an FMU later loaded in this process must import its
+    own extracted copy, not the staged one (whose folder is deleted).
+    """
+    sys.path.insert(0, str(staged))
+    bundle_top = None
+    try:
+        module = importlib.import_module(slave_module)
+        cls = getattr(module, name)
+        bundle_top = cls.__mro__[1].__module__.split(".")[0]
+        instance = cls(instance_name="build", resources=str(staged))
+        return cls, instance.to_xml()
+    finally:
+        sys.path.remove(str(staged))
+        for m in list(sys.modules):
+            in_bundle = bundle_top and (m == bundle_top or m.startswith(bundle_top + "."))
+            if m == slave_module or in_bundle:
+                del sys.modules[m]
+        importlib.invalidate_caches()
+
+
+def build_all(out_dir: Path | str, only: list[str] | None = None,
+              src_root: Path | str = ROOT) -> list[Path]:
+    names = list(only) if only else available_models(Path(src_root))
+    unknown = [n for n in names if n not in MODELS]
+    if unknown:
+        raise BuildError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(MODELS)}")
+    return [build_fmu(n, out_dir, src_root) for n in names]
+
+
+def cli_build(args) -> int:
+    """``remus-cosim build --out DIR [--only NAMES]``: exit status 0, or 2 with a message."""
+    t0 = time.perf_counter()
+    try:
+        paths = build_all(args.out, args.only)
+    except BuildError as exc:
+        print(f"remus-cosim build: {exc}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    missing = [n for n in MODELS if n not in [p.stem for p in paths]]
+    note = f" (not built: {', '.join(missing)})" if missing and not args.only else ""
+    print(f"built {len(paths)} FMUs in {time.perf_counter() - t0:.2f} s{note}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from types import SimpleNamespace
+
+    sys.exit(cli_build(SimpleNamespace(out=sys.argv[1] if len(sys.argv) > 1 else "build/fmus",
+                                       only=sys.argv[2:] or None)))
+
+
+__all__ = ["MODELS", "BuildError", "build_fmu", "build_all", "cli_build", "rewrite_imports"]

@@ -1,0 +1,1 @@
+"""One module per FMU: the slave class over the pure library, and its port table."""

@@ -1,0 +1,124 @@
+"""Shared slave of the vehicle-plant FMUs (RemusPlant, RemusFossenPlant): identical ports.
+
+The slave owns the plant state ``x`` (a float array, see plant.interface);
+each doStep builds ``PlantInputs`` from the input ports, calls
+``plant.step(x, inputs, t, h)`` and writes ``plant.outputs(x, inputs)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from plant.interface import PlantInputs
+
+from ..base import Diverged, PortSlave
+from ..ports import (
+    ETA_DOT_UNITS,
+    ETA_LABELS,
+    ETA_UNITS,
+    NED_LABELS,
+    NU_LABELS,
+    NU_UNITS,
+    TAU_LABELS,
+    TAU_UNITS,
+    Port,
+    vector,
+)
+
+SIGN_RUDDER = ("positive gives a positive sway force at the stern and a negative yaw moment, "
+               "i.e. a turn to port (Prestero's convention)")
+SIGN_STERN = "positive gives a negative pitch moment: nose down and a dive (Prestero's convention)"
+
+PLANT_IO: tuple[Port, ...] = (
+    Port("rudder", "input", f"Rudder angle command; {SIGN_RUDDER}", unit="rad", start=0.0),
+    Port("stern_plane", "input", f"Stern-plane angle command; {SIGN_STERN}", unit="rad",
+         start=0.0),
+    Port("propeller_rpm", "input", "Propeller speed command; positive pushes forward",
+         unit="rpm", start=0.0),
+    *vector("tau_ext", "input", TAU_LABELS, TAU_UNITS,
+            "External generalised force on the body, body frame (the paper models' control "
+            "input; added to fins and propeller in 6-DOF)", start=0.0),
+    *vector("current_ned", "input", NED_LABELS, "m/s",
+            "Ocean current velocity in the NED frame", start=0.0),
+    *vector("eta", "output", ETA_LABELS, ETA_UNITS,
+            "Position (NED) and attitude (ZYX Euler angles)"),
+    *vector("nu", "output", NU_LABELS, NU_UNITS, "Body-frame velocity"),
+    *vector("eta_dot", "output", ETA_LABELS, ETA_DOT_UNITS,
+            "Time derivative of eta, J(eta) nu"),
+    Port("depth", "output", "Depth z (positive down), equal to eta[3]", unit="m"),
+    Port("speed", "output", "Norm of the body-frame linear velocity through the water, "
+         "|nu[1:3] - nu_current|", unit="m/s"),
+    Port("rudder_actual", "output", f"Rudder angle after limit and lag; {SIGN_RUDDER}",
+         unit="rad"),
+    Port("stern_plane_actual", "output",
+         f"Stern-plane angle after limit and lag; {SIGN_STERN}", unit="rad"),
+    Port("propeller_rpm_actual", "output", "Propeller speed after limit and lag", unit="rpm"),
+)
+
+PLANT_COMMON_PARAMETERS: tuple[Port, ...] = (
+    *vector("eta0", "parameter", ETA_LABELS, ETA_UNITS, "Initial position and attitude",
+            start=0.0),
+    *vector("nu0", "parameter", NU_LABELS, NU_UNITS, "Initial body-frame velocity", start=0.0),
+    Port("substeps", "parameter", "RK4 substeps per communication step", type="Integer",
+         start=1, min=1, max=100000),
+    Port("divergence_limit", "parameter",
+         "A step whose result has a body velocity entry above this (m/s or rad/s) or a "
+         "non-finite state is discarded (fmi2Discard) as diverged", unit="1", start=100.0,
+         min=0.0),
+)
+
+
+class PlantSlave(PortSlave):
+    """Base of the plant FMUs. Subclasses implement ``make_plant()`` from ``self.v``."""
+
+    DEFAULT_EXPERIMENT = (0.0, 100.0, 0.01)
+
+    def make_plant(self):
+        raise NotImplementedError
+
+    def plant_inputs(self) -> PlantInputs:
+        v = self.v
+        return PlantInputs(rudder=v["rudder"], stern_plane=v["stern_plane"],
+                           propeller_rpm=v["propeller_rpm"], tau_ext=self.vec("tau_ext"),
+                           current_ned=self.vec("current_ned"))
+
+    def setup(self) -> None:
+        self.plant = self.make_plant()
+        self.x = np.asarray(self.plant.initial_state(self.vec("eta0"), self.vec("nu0")),
+                            dtype=float)
+        self.write_outputs(self.plant_inputs())
+
+    def write_outputs(self, inputs: PlantInputs) -> None:
+        y = self.plant.outputs(self.x, inputs)
+        self.set_outputs(eta=y.eta, nu=y.nu, eta_dot=y.eta_dot, depth=y.depth, speed=y.speed,
+                         rudder_actual=y.rudder_actual, stern_plane_actual=y.stern_plane_actual,
+                         propeller_rpm_actual=y.propeller_rpm_actual)
+
+    def step(self, t: float, h: float) -> None:
+        inputs = self.plant_inputs()
+        x = np.asarray(self.plant.step(self.x, inputs, t, h), dtype=float)
+        if not np.all(np.isfinite(x)):
+            bad = int(np.flatnonzero(~np.isfinite(x))[0])
+            raise Diverged(f"plant state entry {bad} became {x[bad]!r} over [{t!r}, {t + h!r}]")
+        limit = self.v["divergence_limit"]
+        nu = x[6:12]
+        if np.max(np.abs(nu)) > limit:
+            i = int(np.argmax(np.abs(nu)))
+            raise Diverged(f"nu[{i + 1}] = {nu[i]!r} exceeds divergence_limit = {limit!r} at "
+                           f"t = {t + h!r}")
+        self.x = x
+        self.write_outputs(inputs)
+
+    def internal_state(self) -> dict:
+        return {"x": self.x}
+
+    def restore_internal_state(self, state: dict) -> None:
+        self.x = state["x"]
+
+
+def finite_or_raise(name: str, value: float) -> float:
+    if not math.isfinite(value):
+        raise ValueError(f"parameter {name} = {value!r} is not finite")
+    return value

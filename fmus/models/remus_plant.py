@@ -1,0 +1,83 @@
+"""RemusPlant: Prestero's REMUS (6-DOF) or the paper's reduced diving/steering models.
+
+Thin slave over ``plant``: ``model`` picks the plant class, ``parameter_set``
+the coefficient file, and every coefficient is also an FMU parameter.
+Coefficient rule: a coefficient parameter left at its start value (the
+value of the default set, prestero2001) takes the value of the chosen
+``parameter_set``; one set to any other value overrides it.
+"""
+
+from __future__ import annotations
+
+from plant.params import COEFFICIENTS, DEFAULT_SET, load_parameter_set
+
+from ..base import ParameterProblem
+from ..ports import Port, fmi_unit
+from .plant_base import PLANT_COMMON_PARAMETERS, PLANT_IO, PlantSlave
+
+MODELS = ("6dof", "paper_diving", "paper_steering")
+_DEFAULT = load_parameter_set(DEFAULT_SET)
+_POSITIVE = {"m", "W", "B", "g", "rho", "I_xx", "I_yy", "I_zz", "fin_limit", "X_prop_nominal",
+             "rpm_nominal", "thrust_limit"}
+_NON_NEGATIVE = {"fin_time_constant", "prop_time_constant"}
+
+
+def _coefficient_port(name: str) -> Port:
+    value = getattr(_DEFAULT, name)
+    source = _DEFAULT.sources.get(name, "")
+    lo = 0.0 if name in _POSITIVE | _NON_NEGATIVE else None
+    return Port(name, "parameter",
+                f"Coefficient {name} (start: {DEFAULT_SET}, source: {source}); left at this "
+                "start value it takes the value of parameter_set, any other value overrides it",
+                unit=fmi_unit(_DEFAULT.units.get(name, "")), start=value, min=lo)
+
+
+class RemusPlant(PlantSlave):
+    MODEL_DESCRIPTION = ("REMUS 100 AUV plant: Prestero's 6-DOF coefficient model, or the "
+                         "paper's reduced diving or steering model (parameter model)")
+    DOC_EQUATIONS = """
+<p>6-DOF (model = "6dof"): Prestero (2001) coefficient model,
+<code>M nu_dot + C(nu) nu + D(nu) nu + g(eta) = tau_fins + tau_prop + tau_ext</code>,
+<code>eta_dot = J(eta) nu</code>, hydrodynamics on the velocity relative to the water
+<code>nu_r = nu - nu_c</code>; fins and propeller with limits and first-order lags.</p>
+<p>Paper diving (model = "paper_diving", paper eq. 6 as read in the project): states
+[z, theta, w, q] at constant surge speed u_nominal; reads tau_ext[3], tau_ext[5].
+Paper steering ("paper_steering", eq. 5): planar surge-sway point mass [x, y, u, v],
+J = I; reads tau_ext[1], tau_ext[2]. Every other state is held at its initial value.</p>
+<p>Integration: classical RK4 with <code>substeps</code> substeps per communication
+step, inputs held over the step. See plant/ docstrings for the full equations.</p>
+"""
+    PORTS = (
+        *PLANT_IO,
+        Port("model", "parameter", "Plant model: " + ", ".join(f'"{m}"' for m in MODELS),
+             type="String", start="6dof", choices=MODELS),
+        Port("parameter_set", "parameter",
+             "Coefficient set: a shipped name (prestero2001, prestero2001_printed) or a path "
+             "to a TOML file", type="String", start=DEFAULT_SET),
+        Port("u_nominal", "parameter", "Constant surge speed of the paper diving model",
+             unit="m/s", start=1.5),
+        *PLANT_COMMON_PARAMETERS,
+        *(_coefficient_port(n) for n in COEFFICIENTS),
+    )
+
+    def params(self):
+        """The coefficient set chosen by parameter_set, with the overriding parameters."""
+        base = load_parameter_set(self.v["parameter_set"])
+        overrides = {n: self.v[n] for n in COEFFICIENTS if self.v[n] != getattr(_DEFAULT, n)}
+        return base.replace(**overrides) if overrides else base
+
+    def make_plant(self):
+        model, n = self.v["model"], self.v["substeps"]
+        params = self.params()
+        if model == "paper_diving":
+            from plant.paper_models import PaperDivingPlant
+            return PaperDivingPlant(params, u_nominal=self.v["u_nominal"], substeps=n)
+        if model == "paper_steering":
+            from plant.paper_models import PaperSteeringPlant
+            return PaperSteeringPlant(params, substeps=n)
+        try:
+            from plant.remus6dof import Remus6DofPlant
+        except ImportError as exc:
+            raise ParameterProblem(f"parameter model = {model!r}: the 6-DOF plant is not "
+                                   f"available in this build ({exc})") from None
+        return Remus6DofPlant(params, substeps=n)
