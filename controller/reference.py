@@ -1,0 +1,231 @@
+"""Reference trajectories with ANALYTIC first and second derivatives (feeds the Reference FMU).
+
+Every trajectory is a frozen dataclass with ``evaluate(t, eta=None) -> Reference``
+(eta_d, eta_d_dot, eta_d_ddot as 6-vectors in eta = [x, y, z, phi, theta, psi]
+coordinates, and u_d). ``eta`` (the measured pose) is used only by the
+line-of-sight references. ``make_reference(name, **params)`` builds one by
+name: "circle", "constant", "step", "helix", "waypoints", "los_circle",
+"los_line".
+
+- circle (paper Sec. 5.1): x_d = c_x + R cos(omega t + phase),
+  y_d = c_y + R sin(omega t + phase); defaults R = 10 m, c = (1, 0),
+  omega = 0.2 rad/s as printed (OMEGA_85 = 2 pi / 85 is the paper's "one
+  circle takes 85 s" alternative). psi_d is the path tangent
+  omega t + phase + pi/2 (wrapped; its rate omega), for 6-DOF use.
+- helix: the circle plus z_d = z0 + climb_rate t (m, down positive).
+- step: piecewise-constant set-points; with ``rise_time`` > 0 each jump is
+  blended by the quintic 10 s^3 - 15 s^4 + 6 s^5 (C2, so the derivatives
+  are analytic); with rise_time = 0 the derivatives are 0 (a true step).
+- waypoints: rest-to-rest minimum-jerk quintic legs between the points
+  (position, velocity and acceleration continuous; the vehicle passes each
+  waypoint at rest). Leg durations: given, or length / mean speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .api import Reference
+from .guidance import CircleLos, LineLos, wrap_angle
+
+OMEGA_PAPER = 0.2  # rad/s, paper Sec. 5.1 as printed
+OMEGA_85 = 2.0 * np.pi / 85.0  # rad/s, the paper's "one circle takes 85 s"
+
+
+def _quintic(sig: float) -> tuple[float, float, float]:
+    """Smoothstep 10 s^3 - 15 s^4 + 6 s^5 on [0, 1] and its first two derivatives in s."""
+    sig = min(max(sig, 0.0), 1.0)
+    return (sig**3 * (10 - 15 * sig + 6 * sig**2), 30 * sig**2 * (1 - sig) ** 2,
+            60 * sig * (1 - sig) * (1 - 2 * sig))
+
+
+def _v6(name, v) -> np.ndarray:
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (6,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 6 finite numbers [x, y, z, phi, theta, psi], got {v}")
+    return a
+
+
+@dataclass(frozen=True)
+class Constant:
+    """Constant set-point (the paper's diving regulation to [z, theta] = 0 by default)."""
+
+    eta_d: tuple = (0.0,) * 6
+    u_d: float = 0.0
+
+    def evaluate(self, t: float, eta=None) -> Reference:
+        return Reference(_v6("Constant.eta_d", self.eta_d), u_d=self.u_d)
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Paper Sec. 5.1 circle (defaults as printed)."""
+
+    radius: float = 10.0
+    omega: float = OMEGA_PAPER
+    centre: tuple[float, float] = (1.0, 0.0)
+    phase: float = 0.0
+    z: float = 0.0
+    climb_rate: float = 0.0  # m/s, nonzero makes a helix
+    u_d: float | None = None  # default: the path speed |R omega|
+
+    def __post_init__(self):
+        if not self.radius > 0:
+            raise ValueError(f"Circle.radius must be positive, got {self.radius}")
+        if not np.isfinite(self.omega):
+            raise ValueError(f"Circle.omega must be finite, got {self.omega}")
+
+    def evaluate(self, t: float, eta=None) -> Reference:
+        R, w = self.radius, self.omega
+        a = w * t + self.phase
+        c, s = np.cos(a), np.sin(a)
+        p = np.zeros(6)
+        v = np.zeros(6)
+        acc = np.zeros(6)
+        p[0], p[1] = self.centre[0] + R * c, self.centre[1] + R * s
+        p[2] = self.z + self.climb_rate * t
+        v[0], v[1], v[2] = -R * w * s, R * w * c, self.climb_rate
+        acc[0], acc[1] = -R * w * w * c, -R * w * w * s
+        p[5] = wrap_angle(a + np.sign(w) * np.pi / 2) if w != 0 else 0.0
+        v[5] = w
+        u = abs(R * w) if self.u_d is None else self.u_d
+        return Reference(p, v, acc, u)
+
+
+def Helix(radius=10.0, omega=OMEGA_PAPER, centre=(1.0, 0.0), z0=0.0, climb_rate=0.05,
+          **kw) -> Circle:
+    """Circle with a constant descent rate (z down positive)."""
+    return Circle(radius=radius, omega=omega, centre=centre, z=z0, climb_rate=climb_rate, **kw)
+
+
+@dataclass(frozen=True)
+class Step:
+    """Set-points eta_d(t) = values[k] for times[k] <= t < times[k+1] (times[0] is the start)."""
+
+    times: tuple[float, ...] = (0.0,)
+    values: tuple[tuple[float, ...], ...] = ((0.0,) * 6,)
+    rise_time: float = 0.0
+    u_d: float = 0.0
+
+    def __post_init__(self):
+        if len(self.times) != len(self.values) or not self.times:
+            raise ValueError(f"Step: times ({len(self.times)}) and values ({len(self.values)}) "
+                             f"must be non-empty and of equal length")
+        if any(b <= a for a, b in zip(self.times, self.times[1:], strict=False)):
+            raise ValueError(f"Step.times must increase, got {self.times}")
+        for v in self.values:
+            _v6("Step.values[k]", v)
+        if self.rise_time < 0:
+            raise ValueError(f"Step.rise_time must be >= 0, got {self.rise_time}")
+
+    def evaluate(self, t: float, eta=None) -> Reference:
+        vals = [np.asarray(v, dtype=float) for v in self.values]
+        p = vals[0].copy()
+        v = np.zeros(6)
+        a = np.zeros(6)
+        for k in range(1, len(vals)):
+            jump = vals[k] - vals[k - 1]
+            if self.rise_time == 0:
+                if t >= self.times[k]:
+                    p += jump
+                continue
+            q, dq, ddq = _quintic((t - self.times[k]) / self.rise_time)
+            p += jump * q
+            v += jump * dq / self.rise_time
+            a += jump * ddq / self.rise_time**2
+        return Reference(p, v, a, self.u_d)
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """Rest-to-rest minimum-jerk legs through points (each [x, y, z], m)."""
+
+    points: tuple[tuple[float, float, float], ...]
+    speed: float = 1.0  # m/s, mean speed of a leg (duration = length / speed)
+    durations: tuple[float, ...] | None = None
+    t0: float = 0.0
+    _T: tuple = field(default=(), init=False, repr=False)
+
+    def __post_init__(self):
+        P = np.asarray(self.points, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
+            raise ValueError(f"Waypoints.points must be >= 2 rows of [x, y, z], got {P.shape}")
+        if self.durations is None:
+            if not self.speed > 0:
+                raise ValueError(f"Waypoints.speed must be positive, got {self.speed}")
+            L = np.linalg.norm(np.diff(P, axis=0), axis=1)
+            if np.any(L == 0):
+                raise ValueError("Waypoints: two consecutive points coincide; give durations")
+            T = tuple(L / self.speed)
+        else:
+            T = tuple(float(d) for d in self.durations)
+            if len(T) != len(P) - 1 or min(T) <= 0:
+                raise ValueError(f"Waypoints.durations must be {len(P) - 1} positive numbers")
+        object.__setattr__(self, "_T", T)
+
+    def evaluate(self, t: float, eta=None) -> Reference:
+        P = np.asarray(self.points, dtype=float)
+        ends = self.t0 + np.cumsum(self._T)
+        k = int(np.searchsorted(ends, t, side="right"))
+        p = np.zeros(6)
+        v = np.zeros(6)
+        a = np.zeros(6)
+        if k >= len(self._T):
+            p[:3] = P[-1]
+            return Reference(p, v, a, 0.0)
+        T = self._T[k]
+        start = ends[k] - T
+        q, dq, ddq = _quintic((t - start) / T)
+        d = P[k + 1] - P[k]
+        p[:3], v[:3], a[:3] = P[k] + d * q, d * dq / T, d * ddq / T**2
+        if np.hypot(d[0], d[1]) > 0:
+            p[5] = np.arctan2(d[1], d[0])
+        return Reference(p, v, a, float(np.linalg.norm(v[:3])))
+
+
+@dataclass(frozen=True)
+class LosCircle:
+    """Heading from line-of-sight guidance to a circle, constant depth and speed (auv_6dof)."""
+
+    los: CircleLos = field(default_factory=CircleLos)
+    z_d: float = 0.0
+    u_d: float = 1.5  # m/s, Prestero's nominal speed
+
+    def evaluate(self, t: float, eta=None) -> Reference:
+        if eta is None:
+            raise ValueError("LosCircle.evaluate needs the measured eta (line-of-sight guidance)")
+        p = np.zeros(6)
+        p[2], p[5] = self.z_d, self.los.heading(float(eta[0]), float(eta[1]))
+        return Reference(p, u_d=self.u_d)
+
+
+@dataclass(frozen=True)
+class LosLine:
+    """Heading from line-of-sight guidance to a straight line, constant depth and speed."""
+
+    los: LineLos = field(default_factory=lambda: LineLos((0.0, 0.0), (100.0, 0.0)))
+    z_d: float = 0.0
+    u_d: float = 1.5
+
+    def evaluate(self, t: float, eta=None) -> Reference:
+        if eta is None:
+            raise ValueError("LosLine.evaluate needs the measured eta (line-of-sight guidance)")
+        p = np.zeros(6)
+        p[2], p[5] = self.z_d, self.los.heading(float(eta[0]), float(eta[1]))
+        return Reference(p, u_d=self.u_d)
+
+
+TRAJECTORIES = {"circle": Circle, "constant": Constant, "step": Step, "helix": Helix,
+                "waypoints": Waypoints, "los_circle": LosCircle, "los_line": LosLine}
+
+
+def make_reference(name: str, **params):
+    """Build a trajectory by name (the Reference FMU's ``trajectory`` parameter)."""
+    if name not in TRAJECTORIES:
+        raise ValueError(f"unknown trajectory {name!r}; known: {sorted(TRAJECTORIES)}")
+    try:
+        return TRAJECTORIES[name](**params)
+    except TypeError as exc:
+        raise ValueError(f"trajectory {name!r}: {exc}") from None
