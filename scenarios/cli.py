@@ -32,7 +32,8 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
     elif name == "run":
         p.add_argument("scenario", help="scenario TOML file")
         p.add_argument("--out", required=True, help="result folder")
-        p.add_argument("--fmu-dir", default="build/fmus", help="where FMUs named in the scenario are")
+        p.add_argument("--fmu-dir", default="build/fmus",
+                       help="where FMUs named in the scenario are")
         p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE",
                        help="override a parameter or start value (repeatable)")
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
@@ -77,7 +78,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     module_name, func_name, _ = SUBCOMMANDS[args.command]
     func = getattr(importlib.import_module(module_name), func_name)
-    return int(func(args) or 0)
+    try:
+        return int(func(args) or 0)
+    except BrokenPipeError:  # `remus-cosim info X | head`
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,638 @@
+"""A fixed-step co-simulation master for FMI 2.0 co-simulation FMUs.
+
+Algorithm (libcosim's call order, FMPy's start-up order):
+
+1. for every component: instantiate (logging on, our logger),
+   setupExperiment(t0, t_stop), start values (parameters and inputs);
+2. enterInitializationMode; propagate outputs to connected inputs
+   (``len(components)`` passes, so a chain of any order settles);
+   exitInitializationMode; read all outputs: the row at ``t0``;
+3. for k = 0 .. N-1, with ``t_k = t0 + k h`` from the integer counter:
+   apply events of step k; then
+
+   - Jacobi (default): every component due at k receives inputs taken
+     from the outputs at ``t_k``, then every due component steps
+     ``[t_k, t_k + m h]`` and its outputs are read. Each component sees
+     the others one step late (the classic one-step delay).
+   - Gauss-Seidel: components in the order of the connection graph
+     (sources first); each one takes the freshest outputs, steps and
+     publishes before the next.
+
+   A component with ``step_multiple = m`` steps only when ``k % m == 0``,
+   with a step of ``m h``; its outputs are published when the master's
+   time reaches the end of that step (``(k + 1) % m == 0``) and hold in
+   between, so no one sees a value from the future.
+4. terminate and free every instance, on every path (also after an error
+   or Ctrl-C; after an FMI error only free, after a fatal nothing).
+
+Hot path: all Real outputs live in one preallocated vector ``Y``; each
+component has a preallocated input vector ``U`` filled with ``np.take(Y,
+idx, out=U)``; getReal/setReal are one batched ctypes call per component
+per step on preallocated value-reference arrays; rows are recorded into a
+preallocated matrix. Nothing is allocated or logged per step.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import sys
+import tempfile
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from .schema import ModelInterface, ScalarConnection, Scenario
+
+
+class CosimError(RuntimeError):
+    """A component failed; the message names the component, the call and the time."""
+
+    def __init__(self, component: str, call: str, t: float, step: int, cause: BaseException | str):
+        self.component, self.call, self.t, self.step = component, call, t, step
+        self.cause = cause
+        super().__init__(f"{component}: {call} failed at t = {t:.10g} s (step {step}): {cause}")
+
+
+# --------------------------------------------------------------------------
+# the component interface (an FMU, or a fake in the tests)
+
+
+class Slave(Protocol):
+    """What the master needs of a component (cf. libcosim's slave/mock slave).
+
+    ``prepare`` hands over preallocated views: the component must read its
+    inputs from ``u`` in :meth:`set_inputs` and write its outputs into
+    ``y`` in :meth:`get_outputs`, without allocating.
+    """
+
+    name: str
+    interface: ModelInterface
+
+    def instantiate(self, logger: Callable[[str, int, str, str], None]) -> None: ...
+    def setup_experiment(self, start: float, stop: float) -> None: ...
+    def set_values(self, values: dict[str, Any]) -> None: ...
+    def enter_initialization_mode(self) -> None: ...
+    def exit_initialization_mode(self) -> None: ...
+    def prepare(self, inputs: Sequence[str], u: np.ndarray,
+                outputs: Sequence[str], y: np.ndarray) -> None: ...
+    def set_inputs(self) -> None: ...
+    def get_outputs(self) -> None: ...
+    def do_step(self, t: float, h: float) -> None: ...
+    def terminate(self) -> None: ...
+    def free(self) -> None: ...
+
+
+# --------------------------------------------------------------------------
+# the fmpy-backed component
+
+_LOG_LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+_FMI_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+class FmiStatusError(RuntimeError):
+    def __init__(self, call: str, status: int):
+        self.status = status
+        label = _FMI_STATUS[status] if 0 <= status < 6 else str(status)
+        super().__init__(f"{call} returned fmi2Status {status} ({label})")
+
+
+class FmuSlave:
+    """One FMU instance on fmpy's low-level :class:`fmpy.fmi2.FMU2Slave`."""
+
+    def __init__(self, name: str, fmu_path: str | Path, interface: ModelInterface,
+                 unzip_dir: str | Path):
+        from fmpy.fmi2 import FMU2Slave
+
+        self.name = name
+        self.interface = interface
+        self.fmu_path = Path(fmu_path)
+        self._fmu = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
+                              modelIdentifier=interface.model_identifier, instanceName=name)
+        f = self._fmu._functions
+        self._get_real = f["fmi2GetReal"]
+        self._set_real = f["fmi2SetReal"]
+        self._do_step = f["fmi2DoStep"]
+        self.state = "loaded"  # loaded, instantiated, error, fatal, freed
+        self._n_in = self._n_out = 0
+
+    # start-up ---------------------------------------------------------------
+
+    def instantiate(self, logger) -> None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+        from fmpy.logging import addLoggerProxy
+
+        def _log(component, instance_name, status, category, message):
+            logger(self.name, int(status), (category or b"").decode("utf-8", "replace"),
+                   (message or b"").decode("utf-8", "replace"))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_log)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(cb))  # formats the variadic message in C
+        self._callbacks = cb  # keep alive for the FMU's lifetime
+        self._fmu.instantiate(visible=False, callbacks=cb, loggingOn=True)
+        self.state = "instantiated"
+
+    def _check(self, call: str, status: int) -> None:
+        if status > 1:  # discard or worse
+            if status == 3:
+                self.state = "error"
+            elif status == 4:
+                self.state = "fatal"
+            raise FmiStatusError(call, status)
+
+    def _wrap(self, call: str, fn, *args):
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return fn(*args)
+        except FMICallException as e:
+            if e.status == 3:
+                self.state = "error"
+            elif e.status == 4:
+                self.state = "fatal"
+            raise FmiStatusError(call, e.status) from None
+
+    def setup_experiment(self, start: float, stop: float) -> None:
+        self._wrap("fmi2SetupExperiment", self._fmu.setupExperiment, None, start, stop)
+
+    def set_values(self, values: dict[str, Any]) -> None:
+        by_type: dict[str, tuple[list[int], list[Any]]] = {}
+        for name, v in values.items():
+            var = self.interface.variables[name]
+            vrs, vals = by_type.setdefault(var.type, ([], []))
+            vrs.append(var.vr)
+            vals.append(v)
+        for typ, (vrs, vals) in by_type.items():
+            if typ == "Real":
+                self._wrap("fmi2SetReal", self._fmu.setReal, vrs, [float(v) for v in vals])
+            elif typ in ("Integer", "Enumeration"):
+                self._wrap("fmi2SetInteger", self._fmu.setInteger, vrs, [int(v) for v in vals])
+            elif typ == "Boolean":
+                self._wrap("fmi2SetBoolean", self._fmu.setBoolean, vrs, [bool(v) for v in vals])
+            elif typ == "String":
+                self._wrap("fmi2SetString", self._fmu.setString, vrs, [str(v) for v in vals])
+
+    def enter_initialization_mode(self) -> None:
+        self._wrap("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+
+    def exit_initialization_mode(self) -> None:
+        self._wrap("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def prepare(self, inputs, u, outputs, y) -> None:
+        v = self.interface.variables
+        dptr = ctypes.POINTER(ctypes.c_double)
+        self._n_in, self._n_out = len(inputs), len(outputs)
+        self._vr_in = (ctypes.c_uint * max(1, len(inputs)))(*[v[n].vr for n in inputs])
+        self._vr_out = (ctypes.c_uint * max(1, len(outputs)))(*[v[n].vr for n in outputs])
+        # the views must be contiguous: the FMU writes straight into them
+        assert u.flags.c_contiguous and y.flags.c_contiguous
+        self._u, self._y = u, y  # keep the buffers alive
+        self._p_in = u.ctypes.data_as(dptr)
+        self._p_out = y.ctypes.data_as(dptr)
+        self._c = self._fmu.component
+
+    # hot path -------------------------------------------------------------
+
+    def set_inputs(self) -> None:
+        if self._n_in:
+            s = self._set_real(self._c, self._vr_in, self._n_in, self._p_in)
+            if s > 1:
+                self._check("fmi2SetReal", s)
+
+    def get_outputs(self) -> None:
+        if self._n_out:
+            s = self._get_real(self._c, self._vr_out, self._n_out, self._p_out)
+            if s > 1:
+                self._check("fmi2GetReal", s)
+
+    def do_step(self, t: float, h: float) -> None:
+        s = self._do_step(self._c, t, h, 1)
+        if s > 1:
+            self._check("fmi2DoStep", s)
+
+    # shut-down --------------------------------------------------------------
+
+    def terminate(self) -> None:
+        if self.state == "instantiated":
+            self._wrap("fmi2Terminate", self._fmu.terminate)
+
+    def free(self) -> None:
+        if self.state in ("instantiated", "error"):
+            self._fmu.freeInstance()
+        self.state = "freed"
+
+
+# --------------------------------------------------------------------------
+# observers
+
+
+class Observer:
+    """Watches a run. Override what you need; ``every`` sets the call rate."""
+
+    every: int = 1
+
+    def started(self, master: Master) -> None: ...
+    def stepped(self, master: Master, k: int, t: float) -> None: ...
+    def finished(self, master: Master, result: Result) -> None: ...
+
+
+class Callback(Observer):
+    """A user callback ``fn(master, k, t)`` called every ``every`` steps."""
+
+    def __init__(self, fn: Callable[[Master, int, float], None], every: int = 1):
+        self.fn, self.every = fn, every
+
+    def stepped(self, master, k, t):
+        self.fn(master, k, t)
+
+
+class ProgressBar(Observer):
+    """A tqdm progress bar in simulated seconds, updated ~200 times per run."""
+
+    def __init__(self, total_steps: int, desc: str = "simulating"):
+        self.every = max(1, total_steps // 200)
+        self._desc = desc
+        self._bar = None
+        self._last = 0
+
+    def started(self, master):
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=master.n_steps, desc=self._desc, unit="step",
+                         file=sys.stderr, leave=False, dynamic_ncols=True)
+
+    def stepped(self, master, k, t):
+        self._bar.update(k - self._last)
+        self._last = k
+        self._bar.set_postfix_str(f"t={t:.2f} s", refresh=False)
+
+    def finished(self, master, result):
+        if self._bar is not None:
+            self._bar.close()
+
+
+# --------------------------------------------------------------------------
+# results
+
+
+@dataclass
+class Result:
+    """Recorded rows (``data[:n_rows]``), column names, and how the run ended."""
+
+    columns: list[str]
+    time: np.ndarray
+    data: np.ndarray
+    n_rows: int
+    status: str  # "completed", "failed", "interrupted"
+    steps_done: int
+    t_end: float
+    wall_time: float
+    message: str = ""
+    log: list[str] = field(default_factory=list)
+
+    @property
+    def values(self) -> np.ndarray:
+        return self.data[: self.n_rows]
+
+    @property
+    def times(self) -> np.ndarray:
+        return self.time[: self.n_rows]
+
+    def column(self, name: str) -> np.ndarray:
+        return self.values[:, self.columns.index(name)]
+
+    def write_csv(self, path: str | Path) -> None:
+        """CSV: ``time`` first, then ``component.variable`` columns, 17 digits."""
+        table = np.column_stack([self.times, self.values])
+        header = ",".join(["time"] + self.columns)
+        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.17g")
+
+
+def read_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
+    """Read a results CSV: (column names without ``time``, array with time first)."""
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return header[1:], data
+
+
+# --------------------------------------------------------------------------
+# the master
+
+
+def gauss_seidel_order(names: Sequence[str], connections: Sequence[ScalarConnection]) -> list[str]:
+    """Order components so each runs after the components feeding it.
+
+    Kahn's algorithm on the component graph, ties broken by scenario
+    order. In a loop (plant <-> controller) the component that comes first
+    in the scenario among those left is taken, which breaks the cycle.
+    """
+    deps: dict[str, set[str]] = {n: set() for n in names}
+    for c in connections:
+        if c.src != c.dst:
+            deps[c.dst].add(c.src)
+    order: list[str] = []
+    left = list(names)
+    while left:
+        ready = [n for n in left if not (deps[n] - set(order))]
+        pick = ready[0] if ready else left[0]
+        order.append(pick)
+        left.remove(pick)
+    return order
+
+
+class Master:
+    """Runs connected slaves on a fixed grid; see the module docstring."""
+
+    def __init__(self, slaves: Sequence[Slave], connections: Sequence[ScalarConnection], *,
+                 start: float, stop: float, step: float, algorithm: str = "jacobi",
+                 step_multiples: dict[str, int] | None = None,
+                 starts: dict[str, dict[str, Any]] | None = None,
+                 events: Sequence[tuple[int, str, str, Any]] = (),
+                 outputs: Sequence[tuple[str, str]] | None = None, record_every: int = 1,
+                 observers: Sequence[Observer] = (), verbose_log: bool = False,
+                 log_stream=None):
+        if algorithm not in ("jacobi", "gauss-seidel"):
+            raise ValueError(f"algorithm {algorithm!r}: allowed 'jacobi', 'gauss-seidel'")
+        if not step > 0:
+            raise ValueError(f"step must be positive, got {step!r}")
+        self.slaves = {s.name: s for s in slaves}
+        self.connections = list(connections)
+        self.t0, self.h, self.algorithm = float(start), float(step), algorithm
+        self.n_steps = int(round((stop - start) / step))
+        self.t_stop = self.t0 + self.n_steps * self.h
+        self.mult = {n: 1 for n in self.slaves} | (step_multiples or {})
+        self.starts = starts or {}
+        self.events: dict[int, list[tuple[str, str, Any]]] = {}
+        for k, comp, var, v in events:
+            self.events.setdefault(k, []).append((comp, var, v))
+        self.record_every = int(record_every)
+        self.observers = list(observers)
+        self.verbose_log = verbose_log
+        self.log_stream = log_stream if log_stream is not None else sys.stderr
+        self.log: list[str] = []
+        self.k = 0  # current step (the logger reads it for the time stamp)
+
+        # the signal vector Y: every Real output that is connected or recorded
+        used: dict[str, list[str]] = {n: [] for n in self.slaves}
+        if outputs is None:
+            outputs = [(n, v) for n, s in self.slaves.items()
+                       for v in s.interface.names("output")
+                       if s.interface.variables[v].type == "Real"]
+        self.outputs = list(outputs)
+        for c in self.connections:
+            if c.src_var not in used[c.src]:
+                used[c.src].append(c.src_var)
+        for comp, var in self.outputs:
+            if var not in used[comp]:
+                used[comp].append(var)
+        self._y_index: dict[tuple[str, str], int] = {}
+        for n in self.slaves:
+            for v in used[n]:
+                self._y_index[(n, v)] = len(self._y_index)
+        self.Y = np.zeros(len(self._y_index))
+        self._y_slices = {}
+        pos = 0
+        for n in self.slaves:
+            self._y_slices[n] = (pos, pos + len(used[n]))
+            pos += len(used[n])
+        self._used_out = used
+
+        self._inputs: dict[str, list[str]] = {n: [] for n in self.slaves}
+        self._src_idx: dict[str, list[int]] = {n: [] for n in self.slaves}
+        for c in self.connections:
+            self._inputs[c.dst].append(c.dst_var)
+            self._src_idx[c.dst].append(self._y_index[(c.src, c.src_var)])
+        self.U = {n: np.zeros(len(self._inputs[n])) for n in self.slaves}
+        self._src = {n: np.asarray(self._src_idx[n], dtype=np.intp) for n in self.slaves}
+
+        self.columns = [f"{c}.{v}" for c, v in self.outputs]
+        self._rec_idx = np.asarray([self._y_index[o] for o in self.outputs], dtype=np.intp)
+        n_rows = self.n_steps // self.record_every + 1
+        self._time = self.t0 + np.arange(n_rows) * self.record_every * self.h
+        self._data = np.full((n_rows, len(self.outputs)), np.nan)
+        self._row = 0
+
+        names = list(self.slaves)
+        self.order = (gauss_seidel_order(names, self.connections)
+                      if algorithm == "gauss-seidel" else names)
+
+    # ------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return self.t0 + self.k * self.h
+
+    def value(self, comp: str, var: str) -> float:
+        """The current value of a connected or recorded output."""
+        return float(self.Y[self._y_index[(comp, var)]])
+
+    def _logger(self, comp: str, status: int, category: str, message: str) -> None:
+        label = _LOG_LABELS[status] if 0 <= status < 6 else str(status)
+        line = f"[{label}] {comp} t={self.time:.6g} s: {message}"
+        if status >= 1 or self.verbose_log:
+            self.log.append(line)
+            print(line, file=self.log_stream)
+
+    def _call(self, slave: Slave, call: str, fn, *args):
+        try:
+            return fn(*args)
+        except (KeyboardInterrupt, CosimError):
+            raise
+        except Exception as e:
+            raise CosimError(slave.name, call, self.time, self.k, e) from e
+
+    def _record(self) -> None:
+        np.take(self.Y, self._rec_idx, out=self._data[self._row])
+        self._row += 1
+
+    def _propagate(self) -> None:
+        for n in self.order:
+            s = self.slaves[n]
+            if len(self._src[n]):
+                np.take(self.Y, self._src[n], out=self.U[n])
+                self._call(s, "fmi2SetReal", s.set_inputs)
+
+    def _read_all(self) -> None:
+        for n in self.order:
+            s = self.slaves[n]
+            self._call(s, "fmi2GetReal", s.get_outputs)
+
+    def _apply_events(self, k: int) -> None:
+        by_comp: dict[str, dict[str, Any]] = {}
+        for comp, var, v in self.events[k]:
+            by_comp.setdefault(comp, {})[var] = v
+        for comp, values in by_comp.items():
+            s = self.slaves[comp]
+            self._call(s, "event (fmi2Set*)", s.set_values, values)
+
+    def initialize(self) -> None:
+        """Instantiate, set start values, initialise, propagate; record t0."""
+        for n, s in self.slaves.items():
+            self._call(s, "fmi2Instantiate", s.instantiate, self._logger)
+            self._call(s, "fmi2SetupExperiment", s.setup_experiment, self.t0, self.t_stop)
+            a, b = self._y_slices[n]
+            s.prepare(self._inputs[n], self.U[n], self._used_out[n], self.Y[a:b])
+            if self.starts.get(n):
+                self._call(s, "start values (fmi2Set*)", s.set_values, self.starts[n])
+        for s in self.slaves.values():
+            self._call(s, "fmi2EnterInitializationMode", s.enter_initialization_mode)
+        # enough passes for any chain of connections to settle
+        for _ in range(len(self.slaves)):
+            self._read_all()
+            self._propagate()
+        for s in self.slaves.values():
+            self._call(s, "fmi2ExitInitializationMode", s.exit_initialization_mode)
+        self._read_all()
+        self._record()
+
+    def _loop(self) -> None:
+        Y, U, src, h, t0 = self.Y, self.U, self._src, self.h, self.t0
+        every = self.record_every
+        due = [(self.slaves[n], U[n], src[n], len(src[n]) > 0, self.mult[n]) for n in self.order]
+        observers = [o for o in self.observers if type(o).stepped is not Observer.stepped]
+        events = self.events
+        jacobi = self.algorithm == "jacobi"
+        take = np.take
+        for k in range(self.n_steps):
+            self.k = k
+            t = t0 + k * h
+            if k in events:
+                self._apply_events(k)
+            try:
+                if jacobi:
+                    for s, u, idx, has_in, m in due:
+                        if has_in and k % m == 0:
+                            take(Y, idx, out=u)
+                            s.set_inputs()
+                    for s, _u, _idx, _has_in, m in due:
+                        if k % m == 0:
+                            s.do_step(t, m * h)
+                        if (k + 1) % m == 0:
+                            s.get_outputs()
+                else:
+                    for s, u, idx, has_in, m in due:
+                        if k % m == 0:
+                            if has_in:
+                                take(Y, idx, out=u)
+                                s.set_inputs()
+                            s.do_step(t, m * h)
+                        if (k + 1) % m == 0:
+                            s.get_outputs()
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:
+                raise CosimError(s.name, _failed_call(e), t, k, e) from e
+            self.k = k + 1
+            if (k + 1) % every == 0:
+                self._record()
+            for o in observers:
+                if (k + 1) % o.every == 0:
+                    o.stepped(self, k + 1, t0 + (k + 1) * h)
+
+    def run(self) -> Result:
+        """Run to the end; never raises for a failing FMU or Ctrl-C.
+
+        The returned :class:`Result` says ``completed``, ``failed`` or
+        ``interrupted``, holds every row recorded so far and where it stopped.
+        """
+        wall0 = _time.perf_counter()
+        status, message = "completed", ""
+        try:
+            for o in self.observers:
+                o.started(self)
+            self.initialize()
+            self._loop()
+        except KeyboardInterrupt:
+            status = "interrupted"
+            message = f"interrupted (Ctrl-C) at t = {self.time:.10g} s (step {self.k})"
+        except CosimError as e:
+            status, message = "failed", str(e)
+        finally:
+            shutdown = self._shutdown()
+        if shutdown and status == "completed":
+            status, message = "failed", "; ".join(shutdown)
+        elif shutdown:
+            message += " (then: " + "; ".join(shutdown) + ")"
+        wall = _time.perf_counter() - wall0
+        result = Result(columns=self.columns, time=self._time, data=self._data,
+                        n_rows=self._row, status=status, steps_done=self.k,
+                        t_end=self.time, wall_time=wall, message=message, log=self.log)
+        for o in self.observers:
+            o.finished(self, result)
+        return result
+
+    def _shutdown(self) -> list[str]:
+        problems = []
+        for s in self.slaves.values():
+            try:
+                s.terminate()
+            except Exception as e:
+                problems.append(f"{s.name}: fmi2Terminate failed: {e}")
+            try:
+                s.free()
+            except Exception as e:
+                problems.append(f"{s.name}: fmi2FreeInstance failed: {e}")
+        return problems
+
+
+def _failed_call(e: BaseException) -> str:
+    if isinstance(e, FmiStatusError):
+        return str(e).split(" ", 1)[0]
+    return "step"
+
+
+# --------------------------------------------------------------------------
+# from a scenario
+
+
+class FmuSet:
+    """Extracts each FMU once into a temporary folder; removes them on close."""
+
+    def __init__(self):
+        self._dirs: dict[Path, Path] = {}
+        self._root = Path(tempfile.mkdtemp(prefix="remus-cosim-"))
+
+    def unzip(self, fmu: Path) -> Path:
+        from fmpy import extract
+
+        fmu = Path(fmu).resolve()
+        if fmu.is_dir():
+            return fmu
+        if fmu not in self._dirs:
+            d = self._root / f"{len(self._dirs)}_{fmu.stem}"
+            extract(str(fmu), str(d))
+            self._dirs[fmu] = d
+        return self._dirs[fmu]
+
+    def close(self) -> None:
+        shutil.rmtree(self._root, ignore_errors=True)
+
+
+def master_for(scenario: Scenario, observers: Sequence[Observer] = (),
+               fmus: FmuSet | None = None, **kw) -> tuple[Master, FmuSet]:
+    """A :class:`Master` for a bound scenario (see ``schema.load_scenario``)."""
+    b = scenario.binding
+    fmus = fmus or FmuSet()
+    slaves = [FmuSlave(n, b.fmus[n], b.interfaces[n], fmus.unzip(b.fmus[n]))
+              for n in scenario.components]
+    sim = scenario.simulation
+    m = Master(slaves, b.connections, start=sim.start, stop=sim.stop, step=sim.step,
+               algorithm=sim.algorithm,
+               step_multiples={n: c.step_multiple for n, c in scenario.components.items()},
+               starts=b.starts, events=b.events, outputs=b.outputs,
+               record_every=scenario.outputs.every, observers=observers, **kw)
+    return m, fmus

@@ -1,0 +1,207 @@
+"""``remus-cosim run | validate | info``: the runner behind the command line.
+
+``run_scenario(scenario, out_dir)`` is the Python entry point: it runs the
+master, writes ``results.csv`` (time first, ``component.variable``
+columns), ``run.json`` (scenario, FMUs with GUIDs, versions, step, wall
+time, how the run ended), ``metrics.json`` and the PNG figures.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from pathlib import Path
+from typing import Any
+
+from .schema import Scenario, ScenarioError, load_scenario, read_interface, resolve_fmu
+
+EXIT_USER_ERROR = 2
+EXIT_RUN_FAILED = 1
+EXIT_INTERRUPTED = 130
+
+
+def _err(msg: str) -> None:
+    print(msg, file=sys.stderr)
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for pkg in ("remus-cosim", "fmpy", "pythonfmu", "numpy", "scipy", "pydantic"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def run_metadata(scenario: Scenario, result, extra: dict | None = None) -> dict[str, Any]:
+    """The content of run.json."""
+    b = scenario.binding
+    sim = scenario.simulation
+    return {
+        "scenario": str(scenario.source) if scenario.source else None,
+        "scenario_name": scenario.name,
+        "scenario_content": scenario.model_dump(mode="json", by_alias=True),
+        "fmus": {n: {"path": str(b.fmus[n]), "model_name": i.model_name, "guid": i.guid,
+                     "fmi_version": i.fmi_version, "generation_tool": i.generation_tool}
+                 for n, i in b.interfaces.items()},
+        "versions": _versions(),
+        "algorithm": sim.algorithm,
+        "start": sim.start, "stop": sim.stop, "step": sim.step, "n_steps": sim.n_steps,
+        "step_multiples": {n: c.step_multiple for n, c in scenario.components.items()},
+        "status": result.status,
+        "message": result.message,
+        "steps_done": result.steps_done,
+        "t_end": result.t_end,
+        "rows": result.n_rows,
+        "wall_time_s": result.wall_time,
+        "real_time_factor": ((result.t_end - sim.start) / result.wall_time
+                             if result.wall_time > 0 else None),
+        "fmu_log": result.log[-200:],
+        **(extra or {}),
+    }
+
+
+def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = True,
+                 plots: bool = True, observers=()) -> tuple[Any, dict]:
+    """Run a bound scenario and write every output file into ``out_dir``.
+
+    Returns (Result, metrics dict). Partial results are written too when the
+    run fails or is interrupted.
+    """
+    from .master import ProgressBar, master_for
+    from .metrics import compute_metrics
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    obs = list(observers)
+    if progress:
+        obs.append(ProgressBar(scenario.simulation.n_steps, desc=scenario.name))
+    master, fmus = master_for(scenario, observers=obs)
+    try:
+        result = master.run()
+    finally:
+        fmus.close()
+    result.write_csv(out / "results.csv")
+    metrics: dict = {}
+    if result.n_rows > 1:
+        metrics = compute_metrics(scenario, result)
+    meta = run_metadata(scenario, result)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
+    if plots and result.n_rows > 1 and scenario.plots.kind != "none":
+        from .plots import plot_result_dir
+
+        plot_result_dir(out)
+    return result, metrics
+
+
+def _load(args) -> Scenario | None:
+    try:
+        return load_scenario(args.scenario, overrides=args.set, fmu_dir=args.fmu_dir)
+    except ScenarioError as e:
+        n = len(e.problems)
+        for p in e.problems:
+            _err(str(p))
+        _err(f"{n} problem{'s' if n != 1 else ''} in {args.scenario}")
+        return None
+
+
+def _sweep_runs(scenario: Scenario, args) -> list[tuple[str, Scenario]]:
+    if scenario.sweep is None:
+        return [("", scenario)]
+    runs = []
+    for v in scenario.sweep.values:
+        ov = list(args.set) + [f"{scenario.sweep.variable}={json.dumps(v)}"]
+        sc = load_scenario(args.scenario, overrides=ov, fmu_dir=args.fmu_dir)
+        tag = f"{scenario.sweep.variable}={v}".replace("/", "_")
+        runs.append((tag, sc))
+    return runs
+
+
+def cli_run(args) -> int:
+    scenario = _load(args)
+    if scenario is None:
+        return EXIT_USER_ERROR
+    try:
+        runs = _sweep_runs(scenario, args)
+    except ScenarioError as e:
+        for p in e.problems:
+            _err(str(p))
+        return EXIT_USER_ERROR
+    status = 0
+    for tag, sc in runs:
+        out = Path(args.out) / tag if tag else Path(args.out)
+        result, metrics = run_scenario(sc, out, progress=not args.quiet, plots=not args.no_plots)
+        label = f"{sc.name}{' [' + tag + ']' if tag else ''}"
+        if result.status == "completed":
+            rtf = (result.t_end - sc.simulation.start) / max(result.wall_time, 1e-12)
+            print(f"{label}: {result.steps_done} steps to t = {result.t_end:.6g} s in "
+                  f"{result.wall_time:.3f} s wall ({rtf:.0f}x real time) -> {out}")
+            for line in _summary(metrics):
+                print("  " + line)
+        else:
+            _err(f"{label}: {result.status}: {result.message}")
+            _err(f"partial results ({result.n_rows} rows, up to t = "
+                 f"{result.times[result.n_rows - 1] if result.n_rows else float('nan'):.10g} s) "
+                 f"written to {out / 'results.csv'}")
+            status = EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_RUN_FAILED
+            break
+    return status
+
+
+def _summary(metrics: dict) -> list[str]:
+    lines = []
+    for name, m in metrics.get("errors", {}).items():
+        lines.append(f"error {name}: RMS {m['rms']:.4g}, max {m['max']:.4g} after "
+                     f"{m['after']:g} s")
+    for name, m in metrics.get("settling", {}).items():
+        st = m["settling_time"]
+        lines.append(f"settling {name}: {'not settled' if st is None else f'{st:.3g} s'}, "
+                     f"overshoot {m['overshoot_percent']:.3g} %")
+    ref = metrics.get("reference")
+    if ref:
+        lines.append(f"reference result: {'PASS' if ref['pass'] else 'FAIL'} "
+                     f"(worst {ref['worst_variable']}: {ref['worst_excess']:.3g} of tolerance)")
+    return lines
+
+
+def cli_validate(args) -> int:
+    scenario = _load(args)
+    if scenario is None:
+        return EXIT_USER_ERROR
+    b = scenario.binding
+    sim = scenario.simulation
+    print(f"{args.scenario}: OK: {len(scenario.components)} components, "
+          f"{len(b.connections)} scalar connections, {sim.n_steps} steps of {sim.step:g} s "
+          f"({sim.algorithm}), {len(b.outputs)} recorded outputs")
+    return 0
+
+
+def cli_info(args) -> int:
+    p = resolve_fmu(args.fmu, Path("."), args.fmu_dir)
+    if not p.exists():
+        _err(f"{args.fmu}: FMU not found at {p}")
+        return EXIT_USER_ERROR
+    try:
+        iface = read_interface(p)
+    except Exception as e:
+        _err(f"{p}: cannot read the modelDescription: {e}")
+        return EXIT_USER_ERROR
+    print(f"{iface.model_name}  (FMI {iface.fmi_version}, GUID {iface.guid}, "
+          f"{iface.generation_tool or 'unknown tool'})")
+    print(f"{p}")
+    for caus in ("parameter", "input", "output"):
+        names = iface.names(caus)
+        if not names:
+            continue
+        print(f"\n{caus}s:")
+        for n in names:
+            v = iface.variables[n]
+            unit = f" [{v.unit}]" if v.unit else ""
+            start = f" = {v.start}" if v.start is not None else ""
+            print(f"  {n:<24} {v.type:<8} {v.variability:<10}{unit}{start}")
+    return 0
