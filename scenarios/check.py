@@ -85,7 +85,7 @@ class _Checker:
         wrong = [n for n in names if iface.variables[n].causality not in causalities]
         if wrong:
             c = iface.variables[wrong[0]].causality
-            self.add(path, f"{text!r} has causality {c!r} but a {role} is needed "
+            self.add(path, f"{text!r} has causality {c!r} but {_a(role)} {role} is needed "
                            f"({'/'.join(causalities)}); {comp} {role}s are: {_list(allowed)}")
             return None
         return comp, names
@@ -339,3 +339,7 @@ def bind_scenario(scenario: Scenario, file: str, fmu_dir, broken=frozenset()) ->
 def vector_base(name: str) -> str:
     """``eta[3]`` -> ``eta``."""
     return re.sub(r"\[\d+\]$", "", name)
+
+
+def _a(word: str) -> str:
+    return "an" if word[:1] in "aeiou" else "a"

@@ -1,0 +1,138 @@
+"""Scenario validation: every malformed file in bad/ through the real CLI.
+
+Each bad/*.toml starts with ``# expect: ...`` lines: the messages (file,
+key path, bad value, what is allowed) that `remus-cosim validate` must
+print. Exit status 2, no traceback.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from scn_fakes import write_fake_fmus
+
+from scenarios.cli import main
+from scenarios.schema import ScenarioError, load_scenario, parse_override
+
+BAD = sorted((Path(__file__).parent / "bad").glob("*.toml"))
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    return write_fake_fmus(tmp_path_factory.mktemp("fmus"))
+
+
+def expected(path: Path) -> list[str]:
+    return [line.removeprefix("# expect: ").rstrip("\n")
+            for line in path.read_text().splitlines() if line.startswith("# expect: ")]
+
+
+def test_there_are_at_least_15_distinct_bad_files():
+    assert len(BAD) >= 15
+    msgs = {tuple(expected(p)) for p in BAD}
+    assert len(msgs) == len(BAD)
+    assert all(expected(p) for p in BAD)
+
+
+@pytest.mark.parametrize("path", BAD, ids=[p.stem for p in BAD])
+def test_bad_scenario_is_rejected_with_its_message(path, fmu_dir, capsys):
+    status = main(["validate", str(path), "--fmu-dir", str(fmu_dir)])
+    err = capsys.readouterr().err
+    assert status == 2
+    for msg in expected(path):
+        assert msg in err, f"missing {msg!r} in:\n{err}"
+    assert "Traceback" not in err
+    # every problem line names the file
+    lines = [ln for ln in err.splitlines() if ln and not ln.endswith(f"in {path}")]
+    assert lines and all(ln.startswith(str(path)) for ln in lines), err
+
+
+def test_subprocess_exit_status_2_and_no_traceback(fmu_dir):
+    path = BAD[0]
+    p = subprocess.run([sys.executable, "-m", "scenarios.cli", "validate", str(path),
+                        "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert expected(path)[0] in p.stderr
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+BASE = """schema_version = 1
+[simulation]
+stop = 1.0
+step = 0.01
+[components.plant]
+fmu = "RemusPlant"
+[components.controller]
+fmu = "RbfSmcController"
+[components.reference]
+fmu = "Reference"
+[[connections]]
+from = "plant.eta"
+to = "controller.eta"
+[[connections]]
+from = "reference.eta_d"
+to = "controller.eta_d"
+[[connections]]
+from = "controller.tau"
+to = "plant.tau_ext"
+"""
+
+
+def test_all_problems_are_reported_at_once(tmp_path, fmu_dir):
+    text = BASE.replace("step = 0.01", "step = 0.0\nalgoritm = 1").replace(
+        'fmu = "RemusPlant"', 'fmu = "RemusPlant"\nstep_multple = 2\nstart = { modl = 1 }'
+    ).replace('to = "controller.eta"', 'to = "controller.etaa"')
+    p = write(tmp_path, "many.toml", text)
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p, fmu_dir=fmu_dir)
+    paths = [pr.path for pr in e.value.problems]
+    assert paths == ["simulation.algoritm", "components.plant.step_multple", "simulation.step",
+                     "components.plant.start.modl", "connections[0].to"]
+
+
+def test_good_scenario_binds_vectors_to_scalars(tmp_path, fmu_dir):
+    p = write(tmp_path, "ok.toml", BASE.replace(
+        'fmu = "RemusPlant"', 'fmu = "RemusPlant"\nstart = { eta0 = [1, 2, 3, 4, 5, 6] }'))
+    sc = load_scenario(p, fmu_dir=fmu_dir)
+    b = sc.binding
+    assert len(b.connections) == 18
+    assert (b.connections[0].src_var, b.connections[0].dst_var) == ("eta[1]", "eta[1]")
+    assert b.starts["plant"]["eta0[6]"] == 6.0
+    assert sc.simulation.n_steps == 100
+
+
+def test_set_overrides_start_values_and_simulation(tmp_path, fmu_dir):
+    p = write(tmp_path, "ok.toml", BASE)
+    sc = load_scenario(p, ["controller.Gamma=50", "simulation.stop=2.0",
+                           'plant.model="paper_diving"'], fmu_dir=fmu_dir)
+    assert sc.binding.starts["controller"]["Gamma"] == 50.0
+    assert sc.binding.starts["plant"]["model"] == "paper_diving"
+    assert sc.simulation.n_steps == 200
+    assert parse_override("plant.model=paper_diving") == ("plant", "model", "paper_diving")
+    assert parse_override("plant.eta0=[1,2]") == ("plant", "eta0", [1, 2])
+
+
+def test_set_with_unknown_component_is_a_user_error(tmp_path, fmu_dir, capsys):
+    p = write(tmp_path, "ok.toml", BASE)
+    status = main(["validate", str(p), "--fmu-dir", str(fmu_dir), "--set", "plnt.x=1"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "--set: unknown component 'plnt' in 'plnt.x=1'; components are: controller" in err
+
+
+def test_extends_merges_tables_and_replaces_arrays(tmp_path, fmu_dir):
+    write(tmp_path, "base.toml", BASE)
+    p = write(tmp_path, "variant.toml", 'extends = "base.toml"\n'
+              '[simulation]\nstop = 2.0\n[components.controller]\nstart = { Gamma = 100.0 }\n')
+    sc = load_scenario(p, fmu_dir=fmu_dir)
+    assert sc.simulation.stop == 2.0 and sc.simulation.step == 0.01
+    assert sc.components["controller"].fmu == "RbfSmcController"
+    assert sc.binding.starts["controller"]["Gamma"] == 100.0
+    assert len(sc.connections) == 3
