@@ -1,0 +1,254 @@
+"""Run an exported system in other FMI hosts, each in its own process.
+
+Every host runs in a subprocess and is judged by the file it leaves
+(``.npz`` for the Python APIs, the host's own CSV for the ``ecos`` command
+line): pythonfmu FMUs that import numpy may crash a C/C++ host at process
+exit (pythonfmu issue #228), and such a crash must not take pytest with it
+or hide behind a good exit status.
+
+Results are ``{"comp.var": array}`` indexed by step number ``k`` (time
+``t0 + k h``), ``k = 0..n``; libcosimpy cannot return step 0 (see
+docs/interop.md), so its row 0 is NaN.
+
+Used as a script by the tests: ``python hosts.py HOST SYSTEM N OUT.npz VAR...``
+with HOST one of ``libcosim-osp``, ``libcosim-ssp``, ``ecospy``, ``reference``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve()
+TIMEOUT = 240  # s, per host run
+
+
+# ---------------------------------------------------------------------------
+# the hosts (run inside the child process)
+
+
+def _libcosim(path: str, n: int, names: list[str], osp: bool) -> dict[str, np.ndarray]:
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    ex = (CosimExecution.from_osp_config_file(path) if osp
+          else CosimExecution.from_ssp_file(path))
+    obs = CosimObserver.create_time_series()
+    ex.add_observer(obs)
+    refs = {}
+    for info in ex.slave_infos():
+        comp = info.name.decode()
+        idx = ex.slave_index_from_instance_name(comp)
+        for v in ex.slave_variables(idx):
+            refs[f"{comp}.{v.name.decode()}"] = (idx, v.reference)
+    for name in names:
+        obs.start_time_series(*refs[name], CosimVariableType.REAL)
+    if not ex.step(n):
+        raise RuntimeError(f"libcosim failed: {ex.status()}")
+    out = {}
+    for name in names:
+        # from_step=1: libcosimpy drops a sample per step number 0 it sees
+        t, steps, v = obs.time_series_real_samples(*refs[name], from_step=1, sample_count=n)
+        if list(steps) != list(range(1, n + 1)):
+            raise RuntimeError(f"libcosim {name}: steps {steps[:3]}..{steps[-3:]}, not 1..{n}")
+        out[name] = np.concatenate([[np.nan], v])
+        out["_t_ns"] = np.concatenate([[0], t])
+    return out
+
+
+def _ecospy(path: str, n: int, names: list[str]) -> dict[str, np.ndarray]:
+    from ecospy import EcosLib, EcosSimulation
+
+    EcosLib.set_log_level("warn")
+    h = float(os.environ["INTEROP_STEP"])
+    sim = EcosSimulation(ssp_path=path, step_size=h)
+    rows, times = [], []
+    try:
+        sim.init(start_time=float(os.environ.get("INTEROP_START", "0")), parameter_set="default")
+        get = [(c, v) for c, v in (name.split(".", 1) for name in names)]
+        rows.append([sim.get_real(f"{c}::{v}") for c, v in get])
+        times.append(sim.get_time())
+        for _ in range(n):
+            times.append(sim.step(1))
+            rows.append([sim.get_real(f"{c}::{v}") for c, v in get])
+        sim.terminate()
+    finally:
+        sim.free()
+    arr = np.array(rows)
+    out = {name: arr[:, i] for i, name in enumerate(names)}
+    out["_t"] = np.array(times)
+    return out
+
+
+def reference_jacobi(fmus: dict[str, str], starts: dict[str, dict], connections, h: float,
+                     n: int, names: list[str], t0: float = 0.0) -> dict[str, np.ndarray]:
+    """An independent 40-line Jacobi master on fmpy: the oracle the hosts are held to.
+
+    FMI 2.0 start-up order; start values before initialisation; connections
+    applied in initialisation mode (as often as there are FMUs, so chains
+    settle) and before every step (outputs of step k feed step k+1); time
+    ``t0 + k h`` from the step counter.
+    """
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    inst, vrs, dirs = {}, {}, []
+    try:
+        for comp, path in fmus.items():
+            md = read_model_description(path, validate=False)
+            d = extract(path)
+            dirs.append(d)
+            s = FMU2Slave(guid=md.guid, unzipDirectory=d, instanceName=comp,
+                          modelIdentifier=md.coSimulation.modelIdentifier)
+            s.instantiate()
+            inst[comp] = s
+            vrs[comp] = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
+            s.setupExperiment(startTime=t0)
+        for comp, values in starts.items():
+            for var, value in values.items():
+                vr, typ = vrs[comp][var]
+                setter = {"Real": inst[comp].setReal, "Integer": inst[comp].setInteger,
+                          "Boolean": inst[comp].setBoolean, "String": inst[comp].setString}[typ]
+                setter([vr], [value])
+        for s in inst.values():
+            s.enterInitializationMode()
+
+        def transfer():
+            for a, va, b, vb in connections:
+                inst[b].setReal([vrs[b][vb][0]], inst[a].getReal([vrs[a][va][0]]))
+
+        for _ in inst:
+            transfer()
+        for s in inst.values():
+            s.exitInitializationMode()
+        get = [(inst[c], vrs[c][v][0]) for c, v in (name.split(".", 1) for name in names)]
+        rows = [[s.getReal([vr])[0] for s, vr in get]]
+        for k in range(n):
+            transfer()
+            for s in inst.values():
+                s.doStep(currentCommunicationPoint=t0 + k * h, communicationStepSize=h)
+            rows.append([s.getReal([vr])[0] for s, vr in get])
+        for s in inst.values():
+            s.terminate()
+    finally:
+        for s in inst.values():
+            s.freeInstance()
+        for d in dirs:
+            shutil.rmtree(d, ignore_errors=True)
+    arr = np.array(rows)
+    return {name: arr[:, i] for i, name in enumerate(names)}
+
+
+# ---------------------------------------------------------------------------
+# the parent side
+
+
+def _child(host: str, system: Path, n: int, names: list[str], tmp: Path,
+           env: dict[str, str] | None = None) -> dict[str, np.ndarray]:
+    out = tmp / f"{host}.npz"
+    proc = subprocess.run([sys.executable, str(HERE), host, str(system), str(n), str(out), *names],
+                          capture_output=True, text=True, timeout=TIMEOUT,
+                          env={**os.environ, **(env or {})})
+    if not out.exists():
+        raise AssertionError(f"{host} wrote no result (status {proc.returncode}):\n"
+                             f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+    with np.load(out) as data:
+        result = {k: data[k] for k in data.files}
+    result["_status"] = proc.returncode
+    result["_stderr"] = proc.stderr
+    return result
+
+
+def run_libcosim(system: Path, n: int, names: list[str], tmp: Path, osp: bool):
+    """libcosim on an OspSystemStructure.xml (``osp=True``) or an .ssp / SSP folder."""
+    return _child("libcosim-osp" if osp else "libcosim-ssp", system, n, names, tmp)
+
+
+def run_ecospy(ssp: Path, n: int, names: list[str], tmp: Path, step: float, start: float = 0.0):
+    return _child("ecospy", ssp, n, names, tmp,
+                  env={"INTEROP_STEP": repr(step), "INTEROP_START": repr(start)})
+
+
+def unzip(ssp: Path, dest: Path) -> Path:
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(dest)
+    return dest
+
+
+def ecos_executable(dest: Path) -> Path:
+    """The ``ecos`` command line from the ecospy wheel, copied executable into ``dest``.
+
+    The wheel installs it without the execute bit; a copy leaves the
+    installed package untouched.
+    """
+    import ecospy
+
+    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    dest.mkdir(parents=True, exist_ok=True)
+    exe = dest / "ecos"
+    shutil.copy2(src, exe)
+    exe.chmod(0o755)
+    return exe
+
+
+def run_ecos_cli(ssp: Path, step: float, start: float, stop: float, workdir: Path,
+                 env: dict[str, str]) -> tuple[subprocess.CompletedProcess, Path]:
+    """``ecos simulate`` on ``ssp`` in ``workdir``; returns the process and its CSV path.
+
+    The stop time is given half a step late: Ecos adds the step to its time
+    (t += h) and runs while ``t + h <= stop``, so with ``stop`` itself the
+    rounding of the sum drops the last step (99 of 100 steps at h = 0.01).
+    """
+    exe = ecos_executable(workdir / "bin")
+    cmd = [str(exe), "simulate", "--path", str(ssp), "--stepSize", repr(step),
+           "--startTime", repr(start), "--stopTime", repr(stop + step / 2),
+           "--parameterSet", "default", "--noParallel", "--logLevel", "warn"]
+    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True,
+                          timeout=TIMEOUT)
+    return proc, workdir / f"{ssp.stem}.csv"
+
+
+def read_ecos_csv(path: Path) -> dict[str, np.ndarray]:
+    """Ecos' CSV: ``iterations, time, comp::var[REAL], ...`` -> ``{"comp.var": array}``."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f, skipinitialspace=True))
+    header, body = rows[0], [r for r in rows[1:] if r]
+    out: dict[str, np.ndarray] = {}
+    for i, col in enumerate(header):
+        if col == "iterations":
+            out["_iterations"] = np.array([int(r[i]) for r in body])
+        elif col == "time":
+            out["_t"] = np.array([float(r[i]) for r in body])
+        elif col.endswith("[REAL]"):
+            comp, var = col[: -len("[REAL]")].split("::", 1)
+            out[f"{comp}.{var}"] = np.array([float(r[i]) for r in body])
+    return out
+
+
+def _main(argv: list[str]) -> int:
+    host, system, n, out, *names = argv
+    n = int(n)
+    if host == "libcosim-osp":
+        result = _libcosim(system, n, names, osp=True)
+    elif host == "libcosim-ssp":
+        result = _libcosim(system, n, names, osp=False)
+    elif host == "ecospy":
+        result = _ecospy(system, n, names)
+    else:
+        raise SystemExit(f"unknown host {host!r}")
+    np.savez(out, **result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))
