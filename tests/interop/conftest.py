@@ -9,7 +9,7 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 TOY = HERE / "toy"
-sys.path.insert(0, str(HERE))  # hosts.py
+sys.path.insert(0, str(HERE))  # interop_hosts.py
 
 
 @pytest.fixture(scope="session")

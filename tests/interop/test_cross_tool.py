@@ -15,7 +15,7 @@ is compared at that precision: |diff| <= 5e-7 plus rounding slack.
 
 from __future__ import annotations
 
-import hosts
+import interop_hosts as hosts
 import numpy as np
 import pytest
 

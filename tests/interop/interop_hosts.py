@@ -10,7 +10,7 @@ Results are ``{"comp.var": array}`` indexed by step number ``k`` (time
 ``t0 + k h``), ``k = 0..n``; libcosimpy cannot return step 0 (see
 docs/interop.md), so its row 0 is NaN.
 
-Used as a script by the tests: ``python hosts.py HOST SYSTEM N OUT.npz VAR...``
+Used as a script by the tests: ``python interop_hosts.py HOST SYSTEM N OUT.npz VAR...``
 with HOST one of ``libcosim-osp``, ``libcosim-ssp``, ``ecospy``, ``reference``.
 """
 
