@@ -128,8 +128,11 @@ class RemusParams:
         if problems:
             raise ParameterError(f"parameter set '{self.name}': " + "; ".join(problems))
 
-    def replace(self, **overrides: float) -> RemusParams:
-        """A copy with some coefficients changed, validated like a file (unknown names rejected)."""
+    def replace(self, name: str | None = None, **overrides: float) -> RemusParams:
+        """A copy with some coefficients changed, validated like a file (unknown names rejected).
+
+        ``name`` optionally renames the copy (it otherwise keeps this set's name).
+        """
         unknown = sorted(set(overrides) - set(COEFFICIENTS))
         if unknown:
             raise ParameterError(
@@ -138,6 +141,8 @@ class RemusParams:
         values = {}
         for k, v in overrides.items():
             values[k] = _as_float(v, f"parameter set '{self.name}': replace({k}=...)")
+        if name is not None:
+            values["name"] = str(name)
         return dataclasses.replace(self, **values)
 
     def as_dict(self) -> dict[str, float]:
