@@ -41,6 +41,22 @@ def _reference(scenario, names):
                                   sim.step, sim.n_steps, names, t0=sim.start)
 
 
+def _master(scenario) -> dict[str, np.ndarray]:
+    """This project's master (scenarios.master) on the scenario, in this process."""
+    from scenarios.master import master_for
+
+    m, fmus = master_for(scenario)
+    try:
+        result = m.run()
+    finally:
+        fmus.close()
+    assert result.status == "completed", result.message
+    out = {name: result.column(name) for name in result.columns}
+    out["_t"] = result.times
+    out["_status"], out["_stderr"] = 0, ""
+    return out
+
+
 def _max_diff(a, b):
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
 
@@ -54,6 +70,7 @@ def toy_runs(toy_scenario, toy_ssp, tmp_path_factory):
     return {
         "names": names,
         "reference": _reference(toy_scenario, names),
+        "master": _master(toy_scenario),
         "libcosim-osp": hosts.run_libcosim(folder / "OspSystemStructure.xml", sim.n_steps,
                                            names, tmp, osp=True),
         "libcosim-ssp": hosts.run_libcosim(toy_ssp, sim.n_steps, names, tmp, osp=False),
@@ -72,7 +89,16 @@ def test_toy_loop_moves(toy_runs, toy_scenario):
     assert len(ref["plant.eta[1]"]) == toy_scenario.simulation.n_steps + 1
 
 
-@pytest.mark.parametrize("host", ["libcosim-osp", "libcosim-ssp", "ecospy"])
+def test_toy_loop_master_equals_the_reference(toy_runs, toy_scenario):
+    """Our master against the independent 40-line loop: same algorithm, same numbers."""
+    ref, got = toy_runs["reference"], toy_runs["master"]
+    sim = toy_scenario.simulation
+    assert np.array_equal(got["_t"], sim.start + np.arange(sim.n_steps + 1) * sim.step)
+    for name in toy_runs["names"]:
+        assert _max_diff(got[name], ref[name]) <= TOL, name
+
+
+@pytest.mark.parametrize("host", ["master", "libcosim-osp", "libcosim-ssp", "ecospy"])
 def test_toy_loop_same_in_every_python_host(toy_runs, host, toy_scenario):
     ref, got = toy_runs["reference"], toy_runs[host]
     assert got["_status"] == 0, got["_stderr"]
