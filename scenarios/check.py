@@ -299,6 +299,8 @@ class _Checker:
         if sc.plots.kind != "none":
             for role in ("plant", "controller", "reference"):
                 comp = getattr(sc.plots, role)
+                if role == "reference" and comp == "":
+                    continue
                 if comp not in sc.components and comp not in self.broken:
                     self.add(f"plots.{role}", f"unknown component {comp!r}; components are: "
                                               f"{_list(sorted(sc.components))}")

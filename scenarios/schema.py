@@ -210,7 +210,7 @@ class Plots(_Strict):
     kind: Literal["steering", "diving", "6dof", "none"] = "none"
     plant: str = "plant"
     controller: str = "controller"
-    reference: str = "reference"
+    reference: str = Field("reference", description='"" when the set-point is constant')
 
 
 class Sweep(_Strict):

@@ -1,0 +1,224 @@
+"""Figures of a result folder (matplotlib, Agg backend, PNG).
+
+The paper scenarios get the counterparts of the paper's figures:
+
+- steering (paper Figs. 3-7): x-y path against the circle, x and y
+  against time, surge and sway velocities, network output ``f_hat``,
+  control ``tau`` (X, Y);
+- diving (paper Figs. 8-11): z and theta, w and q, ``f_hat``, ``tau``
+  (Z, M);
+- 6dof: path, depth, heading, speed, fins and propeller, ``||W||``.
+
+The paper's Figs. 6 and 10 plot the unknown dynamics ``f`` against its
+estimate ``f_hat``. No FMU outputs the true ``f`` (it is not a signal of
+the plant's interface), so the figure shows ``f_hat`` together with the
+control ``tau`` it is part of; when a result has ``*.f[i]`` columns they
+are drawn too.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+class _Data:
+    def __init__(self, folder: Path):
+        from .master import read_csv
+
+        self.columns, data = read_csv(folder / "results.csv")
+        self.t = data[:, 0]
+        self._data = data[:, 1:]
+
+    def has(self, name: str) -> bool:
+        return name in self.columns
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._data[:, self.columns.index(name)]
+
+
+def _save(fig, path: Path, files: list[Path]) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    files.append(path)
+
+
+def _channels(d: _Data, plt, folder, files, name, title, comp, vec, idx, labels, units,
+              desired=None, desired_vec=None):
+    fig, axes = plt.subplots(len(idx), 1, figsize=(7, 2.4 * len(idx)), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, i, lab, unit in zip(axes, idx, labels, units, strict=True):
+        col = f"{comp}.{vec}[{i}]"
+        if d.has(col):
+            ax.plot(d.t, d[col], label=f"{lab} ({vec}[{i}])")
+        if desired and desired_vec and d.has(f"{desired}.{desired_vec}[{i}]"):
+            ax.plot(d.t, d[f"{desired}.{desired_vec}[{i}]"], "--", label=f"{lab} desired")
+        ax.set_ylabel(f"{lab} [{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title(title)
+    _save(fig, folder / name, files)
+
+
+def _f_hat(d, plt, folder, files, name, title, ctrl, idx, labels):
+    fig, axes = plt.subplots(len(idx), 1, figsize=(7, 2.4 * len(idx)), sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, i, lab in zip(axes, idx, labels, strict=True):
+        for col, style, text in ((f"{ctrl}.f_hat[{i}]", "-", "f_hat"),
+                                 (f"{ctrl}.f[{i}]", "--", "f")):
+            if d.has(col):
+                ax.plot(d.t, d[col], style, label=f"{text} {lab}")
+        ax.set_ylabel(f"{lab} [N or N m]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title(title)
+    _save(fig, folder / name, files)
+
+
+def plot_steering(d: _Data, folder: Path, roles: dict) -> list[Path]:
+    plt = _plt()
+    files: list[Path] = []
+    p, c, r = roles["plant"], roles["controller"], roles["reference"]
+    fig, ax = plt.subplots(figsize=(6, 6))
+    if r and d.has(f"{r}.eta_d[1]"):
+        ax.plot(d[f"{r}.eta_d[2]"], d[f"{r}.eta_d[1]"], "--", label="desired")
+    ax.plot(d[f"{p}.eta[2]"], d[f"{p}.eta[1]"], label="vehicle")
+    ax.plot(d[f"{p}.eta[2]"][0], d[f"{p}.eta[1]"][0], "o", label="start")
+    ax.set_xlabel("y (east) [m]")
+    ax.set_ylabel("x (north) [m]")
+    ax.set_aspect("equal")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title("Fig. 3 counterpart: path in the horizontal plane")
+    _save(fig, folder / "fig03_path.png", files)
+    _channels(d, plt, folder, files, "fig04_positions.png", "Fig. 4 counterpart: positions",
+              p, "eta", [1, 2], ["x", "y"], ["m", "m"], r, "eta_d")
+    _channels(d, plt, folder, files, "fig05_velocities.png",
+              "Fig. 5 counterpart: velocities (eta_dot)", p, "eta_dot", [1, 2],
+              ["dx/dt", "dy/dt"], ["m/s", "m/s"], r, "eta_d_dot")
+    _f_hat(d, plt, folder, files, "fig06_f_hat.png", "Fig. 6 counterpart: network output f_hat",
+           c, [1, 2], ["X", "Y"])
+    _channels(d, plt, folder, files, "fig07_control.png", "Fig. 7 counterpart: control tau",
+              c, "tau", [1, 2], ["X", "Y"], ["N", "N"])
+    return files
+
+
+def plot_diving(d: _Data, folder: Path, roles: dict) -> list[Path]:
+    plt = _plt()
+    files: list[Path] = []
+    p, c, r = roles["plant"], roles["controller"], roles["reference"]
+    _channels(d, plt, folder, files, "fig08_positions.png", "Fig. 8 counterpart: z and theta",
+              p, "eta", [3, 5], ["z", "theta"], ["m", "rad"], r, "eta_d")
+    _channels(d, plt, folder, files, "fig09_velocities.png", "Fig. 9 counterpart: w and q",
+              p, "nu", [3, 5], ["w", "q"], ["m/s", "rad/s"])
+    _f_hat(d, plt, folder, files, "fig10_f_hat.png", "Fig. 10 counterpart: network output f_hat",
+           c, [3, 5], ["Z", "M"])
+    _channels(d, plt, folder, files, "fig11_control.png", "Fig. 11 counterpart: control tau",
+              c, "tau", [3, 5], ["Z", "M"], ["N", "N m"])
+    return files
+
+
+def plot_6dof(d: _Data, folder: Path, roles: dict) -> list[Path]:
+    plt = _plt()
+    files: list[Path] = []
+    p, c, r = roles["plant"], roles["controller"], roles["reference"]
+    fig, ax = plt.subplots(figsize=(6, 6))
+    if r and d.has(f"{r}.eta_d[1]"):
+        ax.plot(d[f"{r}.eta_d[2]"], d[f"{r}.eta_d[1]"], "--", label="desired")
+    ax.plot(d[f"{p}.eta[2]"], d[f"{p}.eta[1]"], label="vehicle")
+    ax.set_xlabel("y (east) [m]")
+    ax.set_ylabel("x (north) [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title("path in the horizontal plane")
+    _save(fig, folder / "path.png", files)
+
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    axes[0].plot(d.t, d[f"{p}.eta[3]"], label="z")
+    if r and d.has(f"{r}.eta_d[3]"):
+        axes[0].plot(d.t, d[f"{r}.eta_d[3]"], "--", label="z desired")
+    axes[0].invert_yaxis()
+    axes[0].set_ylabel("depth z [m]")
+    axes[1].plot(d.t, np.degrees(d[f"{p}.eta[6]"]), label="psi")
+    if r and d.has(f"{r}.eta_d[6]"):
+        axes[1].plot(d.t, np.degrees(d[f"{r}.eta_d[6]"]), "--", label="psi desired")
+    axes[1].set_ylabel("heading [deg]")
+    speed = d[f"{p}.speed"] if d.has(f"{p}.speed") else d[f"{p}.nu[1]"]
+    axes[2].plot(d.t, speed, label="speed")
+    axes[2].set_ylabel("speed [m/s]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0].set_title("depth, heading, speed")
+    _save(fig, folder / "depth_heading_speed.png", files)
+
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for ax, name, unit, scale in ((axes[0], "rudder", "deg", 180 / math.pi),
+                                  (axes[1], "stern_plane", "deg", 180 / math.pi),
+                                  (axes[2], "propeller_rpm", "rpm", 1.0)):
+        for comp, style, lab in ((c, "-", "command"), (p, "--", "actual")):
+            col = f"{comp}.{name}" if comp == c else f"{comp}.{name}_actual"
+            if d.has(col):
+                ax.plot(d.t, d[col] * scale, style, label=f"{name} {lab}")
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title("actuators")
+    _save(fig, folder / "actuators.png", files)
+    if d.has(f"{c}.W_norm"):
+        fig, ax = plt.subplots(figsize=(7, 3))
+        ax.plot(d.t, d[f"{c}.W_norm"])
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("||W||")
+        ax.grid(True, alpha=0.3)
+        ax.set_title("weight norm")
+        _save(fig, folder / "weights.png", files)
+    return files
+
+
+PLOTTERS = {"steering": plot_steering, "diving": plot_diving, "6dof": plot_6dof}
+
+
+def plot_result_dir(folder: str | Path) -> list[Path]:
+    """Draw the figures of a result folder (results.csv + run.json) as PNGs there."""
+    folder = Path(folder)
+    meta = json.loads((folder / "run.json").read_text())
+    plots = meta["scenario_content"].get("plots", {})
+    kind = plots.get("kind", "none")
+    if kind == "none":
+        return []
+    roles = {k: plots.get(k, k) for k in ("plant", "controller", "reference")}
+    return PLOTTERS[kind](_Data(folder), folder, roles)
+
+
+def cli_plot(args) -> int:
+    folder = Path(args.result_dir)
+    missing = [n for n in ("results.csv", "run.json") if not (folder / n).exists()]
+    if missing:
+        print(f"{folder}: not a result folder (missing {', '.join(missing)}); "
+              "make one with `remus-cosim run SCENARIO --out DIR`", file=__import__("sys").stderr)
+        return 2
+    files = plot_result_dir(folder)
+    for f in files:
+        print(f)
+    if not files:
+        print(f"{folder}: the scenario asks for no figures ([plots] kind = \"none\")")
+    return 0
