@@ -1,0 +1,740 @@
+"""Fossen's REMUS 100 model: a second plant behind plant.interface.Plant.
+
+The formulation of T. I. Fossen, "Handbook of Marine Craft Hydrodynamics and
+Motion Control", 2nd ed., Wiley 2021 (section 8.4.2 and ch. 3, 6, 9), as
+used for the remus100 vehicle of his MSS toolbox and PythonVehicleSimulator.
+Here it is written from the equations, with its own structure: a pure
+right-hand side ``rhs(t, x, u, model) -> x_dot`` and RK4 integration from
+``plant.integrators``. Facts and their sources are on the fields of
+``FossenRemus100Params``.
+
+Equations of motion (Fossen 2021, eq. 10.1 with a constant irrotational
+current, Property 8.1), body origin CO at the centre of buoyancy:
+
+    eta_dot  = J(eta) nu
+    M nu_r_dot + C_RB(nu_r) nu_r + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta)
+             = tau_act + tau_liftdrag + tau_crossflow + tau_ext
+    nu_dot   = nu_r_dot + nu_c_dot,   nu_c = [R(Theta)^T v_c^n, 0, 0, 0]
+
+with nu_c_dot = [-omega x v_c^b, 0] for a current constant in NED (the
+input ``current_ned`` is held over a communication step).
+
+- M = M_RB + M_A. M_RB: a prolate spheroid of seawater (a = L/2, b = D/2),
+  ``m = 4/3 pi rho a b^2``, ``I_x = 2/5 m b^2``, ``I_y = I_z = 1/5 m
+  (a^2 + b^2)`` at the CG, moved to the CO with ``H(r_bg)^T M_CG H(r_bg)``
+  (Fossen eq. 3.42). M_A: diagonal, surge, sway, heave and pitch, yaw from
+  Lamb's k-factors (Fossen eq. 8.xx, Lamb 1932), roll ``0.3 I_x``.
+- C_RB(nu_r) nu_r: Newton-Euler at the CO with the CG offset (Fossen eq.
+  3.56); by Property 8.1 this equals ``M_RB nu_dot + C_RB(nu) nu`` minus
+  ``M_RB nu_r_dot``. C_A(nu_r): Fossen eq. 6.43 with the Munk moment terms
+  (C_A[4,0], C_A[4,2], C_A[5,0], C_A[5,1] and their transposes) set to zero,
+  as in Fossen's remus100: the model then is open-loop stable.
+- D: linear damping, ``D_11 = M_11/T_surge exp(-3 U_r)``, ``D_22 = M_22/
+  T_sway exp(-3 U_r)`` (fade out where quadratic drag and lift dominate),
+  ``D_33 = M_33/T_heave``, ``D_44 = 2 zeta_roll omega_roll M_44``, ``D_55 =
+  2 zeta_pitch omega_pitch M_55``, ``D_66 = M_66/T_yaw``, with
+  ``omega = sqrt(W (z_g - z_b) / M_ii)``.
+- tau_liftdrag: the hull as a lifting body in the vertical plane (Beard and
+  McLain 2012, as in Fossen's forceLiftDrag): area ``S = 0.7 L D``, aspect
+  ratio ``AR = D^2/S``, ``CL = CL_alpha alpha`` with ``CL_alpha = pi AR /
+  (1 + sqrt(1 + (AR/2)^2))``, ``CD = CD_0 + CL^2/(pi e AR)``, ``CD_0 = Cd pi
+  b^2 / S``, ``alpha = atan2(w_r, u_r)``, forces rotated from flow to body
+  axes. Acts at the CO (no moment).
+- tau_crossflow: strip theory in the horizontal plane (Fossen eq. 6.xx),
+  ``Y = -1/2 rho D Cd_2D int |v_r + x r| (v_r + x r) dx`` and ``N`` with an
+  extra ``x``, over ``x in [-L/2, L/2]``, with Hoerner's 2-D coefficient.
+  Integrated exactly here (Fossen's code sums 21 rectangles of L/20, which
+  is about 5 % more; see docs/fossen.md).
+- tau_act: propeller thrust ``(1 - t) rho D_p^4 (KT_0 n^2 + KT_J (V_a / D_p)
+  n)`` and roll torque ``rho D_p^5 (KQ_0 n^2 + KQ_J (V_a/D_p) n) / 10``
+  (linearised Wageningen curves, n in rev/s, ``V_a = 0.944 U_r``); fin lift
+  ``-1/2 rho U^2 A CL delta`` on rudder and stern planes at ``x_fin``, and
+  fin drag ``-1/2 rho U^2 A CL delta^2``.
+- actuators: the commands are clipped (fins +/-15 deg, propeller 0..1525
+  rpm), then first-order lags (fins 0.1 s, propeller 1 s) give the actual
+  values the forces use.
+
+Sign mapping to the project convention (docs/architecture.md):
+
+- rudder: in Fossen's model a positive rudder angle turns to starboard
+  (``Y = -k delta_r`` at the stern, ``N = x_fin Y > 0``). The project's
+  positive rudder turns to PORT, so this plant uses ``delta_r = -rudder``.
+- stern plane: in Fossen's model a positive stern-plane angle gives
+  ``Z = -k delta_s`` at the stern and ``M = -x_fin Z < 0``: nose down, a
+  dive. That is the project's sign already, so ``delta_s = +stern_plane``.
+
+The actuator states in x are kept in the project's convention (what
+``rudder_actual`` reports); the mapping is applied where the forces are
+formed.
+
+State: ``x = [eta (6), nu (6), rudder, stern_plane, propeller_rpm]`` (15).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .interface import PlantInputs, PlantOutputs
+
+_FOSSEN = "Fossen (2021) Handbook 2nd ed.; remus100 of MSS / PythonVehicleSimulator"
+
+
+def _p(value, unit: str, source: str):
+    """A parameter default carrying its unit and source (read by docs and tests)."""
+    return field(default=value, metadata={"unit": unit, "source": source})
+
+
+class FossenParameterError(ValueError):
+    """A Fossen REMUS 100 parameter is invalid; the message names it."""
+
+
+@dataclass(frozen=True)
+class FossenRemus100Params:
+    """Inputs of Fossen's REMUS 100 model (SI units; angles in the name if in degrees).
+
+    Kept in code rather than in plant/data/*.toml: plant.params treats every
+    TOML file there as a Prestero coefficient set. Every field carries its
+    unit and source in ``fields(FossenRemus100Params)[i].metadata``.
+    """
+
+    rho: float = _p(1026.0, "kg/m^3", f"seawater density; {_FOSSEN}")
+    g: float = _p(9.81, "m/s^2", f"gravity; {_FOSSEN}")
+    length: float = _p(1.6, "m", f"hull length L (spheroid 2a); {_FOSSEN}")
+    diameter: float = _p(0.19, "m", f"hull diameter D (spheroid 2b); {_FOSSEN}")
+    x_g: float = _p(0.0, "m", f"CG w.r.t. the CO, r_bg = [0, 0, 0.02]; {_FOSSEN}")
+    y_g: float = _p(0.0, "m", f"CG w.r.t. the CO; {_FOSSEN}")
+    z_g: float = _p(0.02, "m", f"CG 2 cm below the CO; {_FOSSEN}")
+    x_b: float = _p(0.0, "m", f"CB w.r.t. the CO, r_bb = 0; {_FOSSEN}")
+    y_b: float = _p(0.0, "m", f"CB w.r.t. the CO; {_FOSSEN}")
+    z_b: float = _p(0.0, "m", f"CB w.r.t. the CO; {_FOSSEN}")
+    hull_cd: float = _p(0.42, "-", "hull drag coefficient on the frontal area pi b^2; "
+                        "Allen, Vorus and Prestero (2000), as used by Fossen")
+    lift_area_ratio: float = _p(0.7, "-", f"hull planform S = 0.7 L D; {_FOSSEN}")
+    oswald: float = _p(0.7, "-", "Oswald efficiency e of the lifting body; Fossen forceLiftDrag")
+    roll_added_inertia_ratio: float = _p(0.3, "-", f"A_44 = 0.3 I_x; {_FOSSEN}")
+    T_surge: float = _p(20.0, "s", f"linear surge damping M_11/T_surge; {_FOSSEN}")
+    T_sway: float = _p(20.0, "s", f"linear sway damping M_22/T_sway; {_FOSSEN}")
+    T_heave: float = _p(20.0, "s", f"linear heave damping M_33/T_heave (= T_sway); {_FOSSEN}")
+    zeta_roll: float = _p(0.3, "-", f"roll damping ratio; {_FOSSEN}")
+    zeta_pitch: float = _p(0.8, "-", f"pitch damping ratio; {_FOSSEN}")
+    T_yaw: float = _p(1.0, "s", f"linear yaw damping M_66/T_yaw; {_FOSSEN}")
+    damping_fade: float = _p(3.0, "s/m", f"surge, sway linear damping times exp(-3 U_r); {_FOSSEN}")
+    crossflow_cd_2d: float = _p(1.1977, "-", "Hoerner's 2-D cross-flow coefficient at B/(2T) = "
+                                "0.5 (circular section), linear interpolation of Fossen's "
+                                "digitised Hoerner curve between (0.4933, 1.2108) and "
+                                "(0.5585, 1.0836); Fossen gnc.Hoerner")
+    prop_diameter: float = _p(0.14, "m", f"propeller diameter (5.5 in); {_FOSSEN}")
+    thrust_deduction: float = _p(0.1, "-", f"thrust deduction t; {_FOSSEN}")
+    advance_speed_ratio: float = _p(0.944, "-", "V_a = (1 - w) U with 1 - w = 0.944; "
+                                    "Allen et al. (2000), as used by Fossen")
+    KT_0: float = _p(0.4566, "-", "Wageningen B3-71.8 K_T at J = 0 (MSS wageningen(0,1,0.718,3))")
+    KQ_0: float = _p(0.0700, "-", "Wageningen B3-71.8 K_Q at J = 0 (MSS wageningen)")
+    KT_max: float = _p(0.1798, "-", "Wageningen K_T at J = J_max (MSS wageningen(0.6632,...))")
+    KQ_max: float = _p(0.0312, "-", "Wageningen K_Q at J = J_max (MSS wageningen)")
+    J_max: float = _p(0.6632, "-", "J_max = 0.944 * 2.5 / (0.14 * 1525/60); Fossen remus100")
+    prop_roll_torque_scale: float = _p(0.1, "-", "propeller roll torque scaled by 1/10 to match "
+                                       f"experiments; {_FOSSEN}")
+    rudder_area: float = _p(0.0133, "m^2", f"2 x 0.00665 m^2 (upper and lower fin); {_FOSSEN}")
+    stern_plane_area: float = _p(0.0133, "m^2", f"2 x 0.00665 m^2 (port, starboard); {_FOSSEN}")
+    CL_rudder: float = _p(0.5, "1/rad", f"rudder lift coefficient; {_FOSSEN}")
+    CL_stern_plane: float = _p(0.7, "1/rad", f"stern-plane lift coefficient; {_FOSSEN}")
+    x_fin: float = _p(-0.8, "m", f"fins at the tail, x = -L/2; {_FOSSEN}")
+    fin_limit_deg: float = _p(15.0, "deg", f"rudder and stern-plane limit +/-15 deg; {_FOSSEN}")
+    fin_time_constant: float = _p(0.1, "s", f"fin actuator first-order lag; {_FOSSEN}")
+    rpm_min: float = _p(0.0, "rpm", "propeller lower limit (no reverse); project choice, issue 6")
+    rpm_max: float = _p(1525.0, "rpm", f"propeller limit, 2.5 m/s class speed; {_FOSSEN}")
+    prop_time_constant: float = _p(1.0, "s", f"propeller first-order lag; {_FOSSEN}")
+
+    def __post_init__(self) -> None:
+        problems = []
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                problems.append(f"{f.name}: must be a finite number, got {v!r}")
+        if problems:
+            raise FossenParameterError("FossenRemus100Params: " + "; ".join(problems))
+        positive = ("rho", "g", "length", "diameter", "hull_cd", "lift_area_ratio", "oswald",
+                    "T_surge", "T_sway", "T_heave", "T_yaw", "prop_diameter", "J_max",
+                    "rudder_area", "stern_plane_area", "fin_limit_deg", "fin_time_constant",
+                    "prop_time_constant", "rpm_max")
+        non_negative = ("roll_added_inertia_ratio", "zeta_roll", "zeta_pitch", "damping_fade",
+                        "crossflow_cd_2d", "KT_0", "KQ_0", "rpm_min")
+        problems += [f"{k}: must be > 0, got {getattr(self, k)!r}" for k in positive
+                     if getattr(self, k) <= 0.0]
+        problems += [f"{k}: must be >= 0, got {getattr(self, k)!r}" for k in non_negative
+                     if getattr(self, k) < 0.0]
+        if self.diameter >= self.length:
+            problems.append(f"diameter: must be < length for a prolate spheroid, got "
+                            f"{self.diameter!r} >= {self.length!r}")
+        if self.rpm_min > self.rpm_max:
+            problems.append(f"rpm_min: must be <= rpm_max, got {self.rpm_min!r} > {self.rpm_max!r}")
+        if not 0.0 <= self.thrust_deduction < 1.0:
+            problems.append(f"thrust_deduction: must be in [0, 1), got {self.thrust_deduction!r}")
+        if self.z_g - self.z_b <= 0.0:
+            problems.append("z_g: the CG must lie below the CB (z_g > z_b) for the roll and pitch "
+                            f"natural frequencies, got z_g={self.z_g!r}, z_b={self.z_b!r}")
+        if problems:
+            raise FossenParameterError("FossenRemus100Params: " + "; ".join(problems))
+
+    def replace(self, **overrides: float) -> FossenRemus100Params:
+        """A validated copy with some fields changed; unknown names are an error."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise FossenParameterError(
+                f"FossenRemus100Params.replace: unknown parameter(s) {', '.join(unknown)}; "
+                f"known: {', '.join(sorted(known))}")
+        return dataclasses.replace(self, **overrides)
+
+
+# ---------------------------------------------------------------------------
+# Model matrices (built once per parameter set)
+
+
+def smtrx(a) -> np.ndarray:
+    """Skew-symmetric S(a) with S(a) b = a x b (Fossen eq. 2.10)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def lamb_k_factors(a: float, b: float) -> tuple[float, float, float]:
+    """Lamb's k-factors (k1 surge, k2 sway/heave, k' pitch/yaw) of a prolate spheroid a > b.
+
+    Lamb (1932), as in Fossen (2021) section 8.4.2: eccentricity e = sqrt(1 - (b/a)^2),
+    alpha_0 = 2 (1 - e^2)/e^3 (ln((1+e)/(1-e))/2 - e),
+    beta_0 = 1/e^2 - (1 - e^2)/(2 e^3) ln((1+e)/(1-e)),
+    k1 = alpha_0/(2 - alpha_0), k2 = beta_0/(2 - beta_0),
+    k' = e^4 (beta_0 - alpha_0) / ((2 - e^2)(2 e^2 - (2 - e^2)(beta_0 - alpha_0))).
+    """
+    if not a > b > 0.0:
+        raise ValueError(f"lamb_k_factors: need semi-axes a > b > 0, got a={a!r}, b={b!r}")
+    e = math.sqrt(1.0 - (b / a) ** 2)
+    log_term = math.log((1.0 + e) / (1.0 - e))
+    alpha_0 = 2.0 * (1.0 - e**2) / e**3 * (0.5 * log_term - e)
+    beta_0 = 1.0 / e**2 - (1.0 - e**2) / (2.0 * e**3) * log_term
+    k1 = alpha_0 / (2.0 - alpha_0)
+    k2 = beta_0 / (2.0 - beta_0)
+    d = beta_0 - alpha_0
+    k_prime = e**4 * d / ((2.0 - e**2) * (2.0 * e**2 - (2.0 - e**2) * d))
+    return k1, k2, k_prime
+
+
+def coriolis_from_mass(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """C(nu) of a 6x6 mass matrix, the velocity-dependent parametrisation (Fossen eq. 3.63, 6.43).
+
+    C = [[0, -S(M11 nu1 + M12 nu2)], [-S(M11 nu1 + M12 nu2), -S(M21 nu1 + M22 nu2)]],
+    skew-symmetric for any nu. For tests and documentation; the right-hand side
+    uses the same terms written out.
+    """
+    M = 0.5 * (M + M.T)
+    nu = np.asarray(nu, dtype=float)
+    a1 = M[:3, :3] @ nu[:3] + M[:3, 3:] @ nu[3:]
+    a2 = M[3:, :3] @ nu[:3] + M[3:, 3:] @ nu[3:]
+    C = np.zeros((6, 6))
+    C[:3, 3:] = -smtrx(a1)
+    C[3:, :3] = -smtrx(a1)
+    C[3:, 3:] = -smtrx(a2)
+    return C
+
+
+# Munk moment entries of C_A zeroed in Fossen's remus100 (0-based [row, col]).
+MUNK_ENTRIES = ((4, 0), (0, 4), (4, 2), (2, 4), (5, 0), (0, 5), (5, 1), (1, 5))
+
+
+def added_mass_coriolis(M_A: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
+    """C_A(nu_r) of Fossen's remus100: eq. 6.43 with the Munk moment terms set to zero."""
+    C = coriolis_from_mass(M_A, nu_r)
+    for i, j in MUNK_ENTRIES:
+        C[i, j] = 0.0
+    return C
+
+
+@dataclass(frozen=True)
+class FossenRemus100Model:
+    """Derived quantities of one parameter set (mass, matrices, coefficients); see build_model."""
+
+    params: FossenRemus100Params
+    m: float  # kg, spheroid of seawater
+    W: float  # N, weight = buoyancy
+    B: float  # N
+    I_cg: np.ndarray  # 3, kg m^2, principal inertia at the CG
+    k_factors: tuple[float, float, float]  # Lamb's k1, k2, k'
+    M_RB: np.ndarray  # 6x6 at the CO
+    M_A: np.ndarray  # 6x6, diagonal
+    M: np.ndarray  # M_RB + M_A
+    M_inv: np.ndarray
+    D_lin: np.ndarray  # 6, linear damping diagonal before the exp(-3 U_r) fade
+    omega_roll: float  # rad/s
+    omega_pitch: float  # rad/s
+    S_lift: float  # m^2
+    AR: float  # -
+    CL_alpha: float  # 1/rad
+    CD_0: float  # -
+    fin_limit: float  # rad
+    c: tuple = field(repr=False)  # flat constants for the fast right-hand side
+
+
+def build_model(params: FossenRemus100Params | None = None) -> FossenRemus100Model:
+    """Mass, added mass, damping and lift constants of Fossen's REMUS 100 (section 8.4.2)."""
+    p = params if params is not None else FossenRemus100Params()
+    a, b = p.length / 2.0, p.diameter / 2.0
+    m = 4.0 / 3.0 * math.pi * p.rho * a * b**2
+    W = m * p.g
+    B = W  # neutrally buoyant (Fossen)
+    I_x = 2.0 / 5.0 * m * b**2
+    I_y = 1.0 / 5.0 * m * (a**2 + b**2)
+    I_cg = np.array([I_x, I_y, I_y])
+    r_g = np.array([p.x_g, p.y_g, p.z_g])
+    H = np.eye(6)
+    H[:3, 3:] = smtrx(r_g).T
+    M_RB = H.T @ np.diag([m, m, m, *I_cg]) @ H  # Fossen eq. 3.42
+    k1, k2, kp = lamb_k_factors(a, b)
+    M_A = np.diag([m * k1, m * k2, m * k2, p.roll_added_inertia_ratio * I_x, kp * I_y, kp * I_y])
+    M = M_RB + M_A
+    M_inv = np.linalg.inv(M)
+    gm = W * (p.z_g - p.z_b)  # metacentric restoring, N m
+    omega_roll = math.sqrt(gm / M[3, 3])
+    omega_pitch = math.sqrt(gm / M[4, 4])
+    D_lin = np.array([M[0, 0] / p.T_surge, M[1, 1] / p.T_sway, M[2, 2] / p.T_heave,
+                      2.0 * p.zeta_roll * omega_roll * M[3, 3],
+                      2.0 * p.zeta_pitch * omega_pitch * M[4, 4], M[5, 5] / p.T_yaw])
+    S = p.lift_area_ratio * p.length * p.diameter
+    AR = p.diameter**2 / S
+    CL_alpha = math.pi * AR / (1.0 + math.sqrt(1.0 + (AR / 2.0) ** 2))
+    CD_0 = p.hull_cd * math.pi * b**2 / S
+    fin_limit = math.radians(p.fin_limit_deg)
+    I_o = M_RB[3:, 3:]  # inertia about the CO (parallel axes)
+    half_rho = 0.5 * p.rho
+    Dp = p.prop_diameter
+    c = (
+        # rigid body: m, r_g, I_o (row major)
+        m, p.x_g, p.y_g, p.z_g, *I_o.ravel().tolist(),
+        # added mass diagonal
+        *np.diag(M_A).tolist(),
+        # linear damping and its fade
+        *D_lin.tolist(), p.damping_fade,
+        # restoring: W r_g - B r_b, W - B
+        W - B, W * p.x_g - B * p.x_b, W * p.y_g - B * p.y_b, W * p.z_g - B * p.z_b,
+        # lifting body: 1/2 rho S, CL_alpha, CD_0, 1/(pi e AR)
+        half_rho * S, CL_alpha, CD_0, 1.0 / (math.pi * p.oswald * AR),
+        # cross-flow: -1/2 rho D Cd_2D, L/2
+        -half_rho * p.diameter * p.crossflow_cd_2d, p.length / 2.0,
+        # propeller: (1-t) rho Dp^4, rho Dp^5 scale, KT_0, KT slope, KQ_0, KQ slope, 0.944/Dp
+        (1.0 - p.thrust_deduction) * p.rho * Dp**4, p.prop_roll_torque_scale * p.rho * Dp**5,
+        p.KT_0, (p.KT_max - p.KT_0) / p.J_max, p.KQ_0, (p.KQ_max - p.KQ_0) / p.J_max,
+        p.advance_speed_ratio / Dp,
+        # fins: 1/2 rho A CL, x_fin
+        half_rho * p.rudder_area * p.CL_rudder, half_rho * p.stern_plane_area * p.CL_stern_plane,
+        p.x_fin,
+        # actuator lags
+        1.0 / p.fin_time_constant, 1.0 / p.prop_time_constant,
+        # inverse mass matrix (row major)
+        *M_inv.ravel().tolist(),
+    )
+    return FossenRemus100Model(
+        params=p, m=m, W=W, B=B, I_cg=I_cg, k_factors=(k1, k2, kp), M_RB=M_RB, M_A=M_A, M=M,
+        M_inv=M_inv, D_lin=D_lin, omega_roll=omega_roll, omega_pitch=omega_pitch, S_lift=S,
+        AR=AR, CL_alpha=CL_alpha, CD_0=CD_0, fin_limit=fin_limit, c=c)
+
+
+# ---------------------------------------------------------------------------
+# Force components (also used by tests and the docs)
+
+
+def propeller_thrust_torque(model: FossenRemus100Model, rpm: float,
+                            U_r: float) -> tuple[float, float]:
+    """Net thrust (1 - t) T and roll torque Q/10 of the linearised Wageningen propeller.
+
+    K_T(J) = KT_0 + (KT_max - KT_0)/J_max J with J = V_a/(n D_p), V_a = 0.944 U_r, so
+    T = rho D_p^4 K_T n^2 = rho D_p^4 (KT_0 n^2 + KT_J (V_a/D_p) n) for n >= 0 (rev/s);
+    likewise Q with D_p^5 and K_Q (Fossen 2021 section 9.x; remus100).
+    """
+    c = model.c
+    thrust_k, torque_k, KT_0, KT_J, KQ_0, KQ_J, ja_k = c[_I_PROP:_I_PROP + 7]
+    n = rpm / 60.0
+    jn = ja_k * U_r * n  # (V_a / D_p) n
+    return thrust_k * (KT_0 * n * n + KT_J * jn), torque_k * (KQ_0 * n * n + KQ_J * jn)
+
+
+def _poly_pieces(v_r: float, r: float, lo: float, hi: float) -> tuple[float, float]:
+    """int s^2 dx and int x s^2 dx over [lo, hi], s = v_r + x r (closed form)."""
+    d1, d2 = hi - lo, hi * hi - lo * lo
+    d3, d4 = hi * hi * hi - lo * lo * lo, hi**4 - lo**4
+    vv, vr, rr = v_r * v_r, v_r * r, r * r
+    return (vv * d1 + vr * d2 + rr * d3 / 3.0,
+            vv * d2 / 2.0 + 2.0 * vr * d3 / 3.0 + rr * d4 / 4.0)
+
+
+def crossflow_integrals(v_r: float, r: float, half_length: float) -> tuple[float, float]:
+    """Exact int |s| s dx and int x |s| s dx over [-L/2, L/2] with s = v_r + x r.
+
+    The integrand is a signed quadratic with one kink where s = 0; split there,
+    each piece is a polynomial integrated in closed form (no strip sum).
+    """
+    h = half_length
+    if r != 0.0 and -h < -v_r / r < h:
+        x0 = -v_r / r
+        a0, a1 = _poly_pieces(v_r, r, -h, x0)
+        b0, b1 = _poly_pieces(v_r, r, x0, h)
+        if r > 0.0:  # s < 0 aft of x0, > 0 forward
+            return b0 - a0, b1 - a1
+        return a0 - b0, a1 - b1
+    # one sign over the hull (the sign of s at midships, v_r)
+    sgn = 1.0 if v_r > 0.0 or (v_r == 0.0 and r >= 0.0) else -1.0
+    h3 = h * h * h
+    return sgn * (2.0 * h * v_r * v_r + 2.0 * h3 * r * r / 3.0), sgn * 4.0 * h3 * v_r * r / 3.0
+
+
+# index of the propeller constants in model.c (counted from build_model's layout)
+_I_PROP = 4 + 9 + 6 + 7 + 4 + 4 + 2
+
+# ---------------------------------------------------------------------------
+# Right-hand side
+
+
+def prepare_inputs(model: FossenRemus100Model, inputs: PlantInputs) -> tuple:
+    """Validate PlantInputs and turn them into the flat tuple the right-hand side reads.
+
+    Commands are clipped to the actuator limits here (fins +/-fin_limit, rpm
+    rpm_min..rpm_max), in the project's sign convention.
+    """
+    where = "FossenRemus100Plant inputs"
+    vals = []
+    for name in ("rudder", "stern_plane", "propeller_rpm"):
+        v = getattr(inputs, name)
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: {name} must be a number, got {v!r}") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{where}: {name} must be finite, got {v!r}")
+        vals.append(v)
+    lim = model.fin_limit
+    p = model.params
+    rudder = min(max(vals[0], -lim), lim)
+    stern = min(max(vals[1], -lim), lim)
+    rpm = min(max(vals[2], p.rpm_min), p.rpm_max)
+    out = [rudder, stern, rpm]
+    for name, n in (("tau_ext", 6), ("current_ned", 3)):
+        arr = getattr(inputs, name)
+        if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64):
+            try:
+                arr = np.asarray(arr, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"{where}: {name} must be {n} numbers, got {arr!r}") from None
+        if arr.shape != (n,):
+            raise ValueError(f"{where}: {name} must have shape ({n},), got {arr.shape}")
+        values = arr.tolist()
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"{where}: {name} must be finite, got {values}")
+        out += values
+    return tuple(out)
+
+
+def _rhs(x: list, u: tuple, c: tuple) -> list:
+    """x_dot of the 15-state model as a list, for a state list x, prepared inputs u, constants c.
+
+    Plain floats throughout: at this size one numpy call costs more than the
+    arithmetic it replaces (see the module's benchmark).
+    """
+    (m, xg, yg, zg, I11, I12, I13, I21, I22, I23, I31, I32, I33,
+     A11, A22, A33, A44, A55, A66,
+     D11, D22, D33, D44, D55, D66, fade,
+     WmB, gx, gy, gz,
+     qS, CL_a, CD_0, ind_k,
+     cf_k, half_L,
+     thrust_k, torque_k, KT_0, KT_J, KQ_0, KQ_J, ja_k,
+     k_rud, k_stern, x_fin,
+     inv_Tf, inv_Tn,
+     i00, i01, i02, i03, i04, i05, i10, i11, i12, i13, i14, i15,
+     i20, i21, i22, i23, i24, i25, i30, i31, i32, i33, i34, i35,
+     i40, i41, i42, i43, i44, i45, i50, i51, i52, i53, i54, i55) = c
+    (rud_c, stern_c, rpm_c, tX, tY, tZ, tK, tM, tN, cN, cE, cD) = u
+    (_, _, _, phi, theta, psi, uu, v, w, p, q, r, rud, stern, rpm) = x
+
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    if abs(cth) < 1e-9:
+        raise FloatingPointError(f"Fossen REMUS 100: pitch theta = {theta!r} rad is at the Euler "
+                                 "singularity (+/-90 deg); J(eta) is undefined")
+    # R(Theta) = Rz(psi) Ry(theta) Rx(phi) (Fossen eq. 2.18)
+    R11, R12, R13 = cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth
+    R21, R22, R23 = spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi
+    R31, R32, R33 = -sth, cth * sphi, cth * cphi
+    # current in body axes, v_c^b = R^T v_c^n, and the relative velocity
+    uc = R11 * cN + R21 * cE + R31 * cD
+    vc = R12 * cN + R22 * cE + R32 * cD
+    wc = R13 * cN + R23 * cE + R33 * cD
+    ur, vr, wr = uu - uc, v - vc, w - wc
+    Urh2 = ur * ur + vr * vr
+    Urv2 = ur * ur + wr * wr
+    Ur2 = Urh2 + wr * wr
+    Ur = math.sqrt(Ur2)
+
+    # generalised force on the right-hand side, started with tau_ext
+    X, Y, Z, K, Mm, N = tX, tY, tZ, tK, tM, tN
+
+    # propeller (rpm >= 0 by the limits)
+    n = rpm / 60.0
+    jn = ja_k * Ur * n
+    X += thrust_k * (KT_0 * n * n + KT_J * jn)
+    K += torque_k * (KQ_0 * n * n + KQ_J * jn)
+
+    # fins: Fossen's delta_r = -rudder (his positive rudder turns to starboard)
+    fr = k_rud * Urh2
+    fs = k_stern * Urv2
+    Y_r = fr * rud  # = -fr * delta_r
+    Z_s = -fs * stern  # delta_s = +stern_plane
+    X -= fr * rud * rud + fs * stern * stern
+    Y += Y_r
+    Z += Z_s
+    Mm -= x_fin * Z_s
+    N += x_fin * Y_r
+
+    # hull lift and drag in the vertical plane, flow axes -> body axes. Fossen's
+    # alpha = atan2(w_r, u_r) holds for u_r >= 0; for flow from astern the
+    # fore-aft symmetric spheroid is mirrored (x -> -x), else atan2 = +/-pi would
+    # give a full lift force from a purely axial flow.
+    if Urv2 > 0.0:
+        Urv = math.sqrt(Urv2)
+        aft = ur < 0.0
+        ca, sa = (-ur if aft else ur) / Urv, wr / Urv
+        CL = CL_a * math.atan2(wr, -ur if aft else ur)
+        CD = CD_0 + CL * CL * ind_k
+        Fd = qS * Ur2 * CD
+        Fl = qS * Ur2 * CL
+        Xh = -ca * Fd + sa * Fl
+        X += -Xh if aft else Xh
+        Z += -sa * Fd - ca * Fl
+    else:
+        X -= qS * Ur2 * CD_0  # alpha = 0: drag only, along -x
+
+    # cross-flow drag, horizontal plane, exact strip integral
+    if vr != 0.0 or r != 0.0:
+        I0, I1 = crossflow_integrals(vr, r, half_L)
+        Y += cf_k * I0
+        N += cf_k * I1
+
+    # C_RB(nu_r) nu_r: m (w x v + w x (w x r_g)), w x (I_o w) + m r_g x (w x v)
+    oxv1 = q * wr - r * vr
+    oxv2 = r * ur - p * wr
+    oxv3 = p * vr - q * ur
+    oxg1 = q * zg - r * yg
+    oxg2 = r * xg - p * zg
+    oxg3 = p * yg - q * xg
+    Iw1 = I11 * p + I12 * q + I13 * r
+    Iw2 = I21 * p + I22 * q + I23 * r
+    Iw3 = I31 * p + I32 * q + I33 * r
+    X -= m * (oxv1 + q * oxg3 - r * oxg2)
+    Y -= m * (oxv2 + r * oxg1 - p * oxg3)
+    Z -= m * (oxv3 + p * oxg2 - q * oxg1)
+    K -= (q * Iw3 - r * Iw2) + m * (yg * oxv3 - zg * oxv2)
+    Mm -= (r * Iw1 - p * Iw3) + m * (zg * oxv1 - xg * oxv3)
+    N -= (p * Iw2 - q * Iw1) + m * (xg * oxv2 - yg * oxv1)
+
+    # C_A(nu_r) nu_r with the Munk moment terms zeroed (see added_mass_coriolis)
+    Y += A33 * wr * p
+    Z -= A22 * vr * p
+    K -= (A33 - A22) * wr * vr + (A66 - A55) * r * q
+    Mm -= (A44 - A66) * r * p
+    N -= (A55 - A44) * q * p
+
+    # linear damping D(nu_r) nu_r
+    ef = math.exp(-fade * Ur)
+    X -= D11 * ef * ur
+    Y -= D22 * ef * vr
+    Z -= D33 * wr
+    K -= D44 * p
+    Mm -= D55 * q
+    N -= D66 * r
+
+    # restoring g(eta) (Fossen eq. 4.6)
+    X -= WmB * sth
+    Y += WmB * cth * sphi
+    Z += WmB * cth * cphi
+    K -= -gy * cth * cphi + gz * cth * sphi
+    Mm -= gz * sth + gx * cth * cphi
+    N -= -gx * cth * sphi - gy * sth
+
+    # nu_dot = M^-1 tau + nu_c_dot, nu_c_dot = -(omega x v_c^b)
+    return [
+        R11 * uu + R12 * v + R13 * w,
+        R21 * uu + R22 * v + R23 * w,
+        R31 * uu + R32 * v + R33 * w,
+        p + (sphi * q + cphi * r) * sth / cth,
+        cphi * q - sphi * r,
+        (sphi * q + cphi * r) / cth,
+        i00 * X + i01 * Y + i02 * Z + i03 * K + i04 * Mm + i05 * N + (vc * r - wc * q),
+        i10 * X + i11 * Y + i12 * Z + i13 * K + i14 * Mm + i15 * N + (wc * p - uc * r),
+        i20 * X + i21 * Y + i22 * Z + i23 * K + i24 * Mm + i25 * N + (uc * q - vc * p),
+        i30 * X + i31 * Y + i32 * Z + i33 * K + i34 * Mm + i35 * N,
+        i40 * X + i41 * Y + i42 * Z + i43 * K + i44 * Mm + i45 * N,
+        i50 * X + i51 * Y + i52 * Z + i53 * K + i54 * Mm + i55 * N,
+        (rud_c - rud) * inv_Tf,
+        (stern_c - stern) * inv_Tf,
+        (rpm_c - rpm) * inv_Tn,
+    ]
+
+
+def rhs(t: float, x: np.ndarray, u: PlantInputs | tuple, model: FossenRemus100Model) -> np.ndarray:
+    """x_dot = f(t, x, u) of Fossen's REMUS 100 (pure; see the module docstring).
+
+    ``u`` is a PlantInputs (validated and clipped here) or the tuple from
+    ``prepare_inputs``. The model is time-invariant: t is unused.
+    """
+    if isinstance(u, PlantInputs):
+        u = prepare_inputs(model, u)
+    return np.array(_rhs(np.asarray(x, dtype=float).tolist(), u, model.c))
+
+
+def rk4_advance(x: list, u: tuple, c: tuple, h: float, substeps: int) -> list:
+    """Classical RK4 (the tableau of plant.integrators.rk4_step) on plain float lists.
+
+    Same arithmetic as rk4_step(f, t, x, h, substeps) with f = rhs (a test
+    checks agreement to rounding); written on lists because numpy's per-call
+    cost on 15-element arrays would triple the cost of a step.
+    """
+    dt = h / substeps
+    half, sixth = 0.5 * dt, dt / 6.0
+    for _ in range(substeps):
+        k1 = _rhs(x, u, c)
+        k2 = _rhs([a + half * b for a, b in zip(x, k1, strict=True)], u, c)
+        k3 = _rhs([a + half * b for a, b in zip(x, k2, strict=True)], u, c)
+        k4 = _rhs([a + dt * b for a, b in zip(x, k3, strict=True)], u, c)
+        x = [a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+             for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)]
+    return x
+
+
+# ---------------------------------------------------------------------------
+# The plant
+
+
+N_STATES = 15
+MAX_SUBSTEP = 0.25  # s; RK4 on the 0.1 s fin lag is unstable beyond 0.278 s
+
+
+class FossenRemus100Plant:
+    """Fossen's REMUS 100 behind plant.interface.Plant, in the project's sign convention.
+
+    ``substeps`` RK4 steps of h/substeps per communication step h
+    (plant.integrators.rk4_step); the inputs are held over the step. The
+    substep must not exceed 0.25 s (the 0.1 s fin lag). State:
+    ``[eta(6), nu(6), rudder, stern_plane, propeller_rpm]``, actuator states in
+    the project's convention (rad, rad, rpm).
+    """
+
+    n_states: int = N_STATES
+
+    def __init__(self, params: FossenRemus100Params | None = None, substeps: int = 1):
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"FossenRemus100Plant: substeps must be a positive integer, "
+                             f"got {substeps!r}")
+        self.params = params if params is not None else FossenRemus100Params()
+        self.model = build_model(self.params)
+        self.substeps = int(substeps)
+
+    def initial_state(self, eta0: np.ndarray, nu0: np.ndarray) -> np.ndarray:
+        """[eta0, nu0, 0, 0, 0]: fins centred, propeller at rest."""
+        eta0 = np.asarray(eta0, dtype=float)
+        nu0 = np.asarray(nu0, dtype=float)
+        for name, a in (("eta0", eta0), ("nu0", nu0)):
+            if a.shape != (6,):
+                raise ValueError(f"FossenRemus100Plant.initial_state: {name} must have shape "
+                                 f"(6,), got {a.shape}")
+            if not np.isfinite(a).all():
+                raise ValueError(f"FossenRemus100Plant.initial_state: {name} must be finite, "
+                                 f"got {a.tolist()}")
+        if abs(math.cos(eta0[4])) < 1e-6:
+            raise ValueError("FossenRemus100Plant.initial_state: eta0[4] (theta) at +/-90 deg "
+                             "is the Euler-angle singularity")
+        return np.concatenate([eta0, nu0, np.zeros(3)])
+
+    def _check_state(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (N_STATES,):
+            raise ValueError(f"FossenRemus100Plant: state must have shape ({N_STATES},), "
+                             f"got {x.shape}")
+        return x
+
+    def step(self, x: np.ndarray, inputs: PlantInputs, t: float, h: float) -> np.ndarray:
+        """Advance x over [t, t + h] with RK4, inputs held; returns a new array."""
+        x = self._check_state(x)
+        if not (math.isfinite(h) and h >= 0.0):
+            raise ValueError(f"FossenRemus100Plant.step: h must be finite and >= 0, got {h!r}")
+        if h / self.substeps > MAX_SUBSTEP:
+            raise ValueError(
+                f"FossenRemus100Plant.step: substep h/substeps = {h / self.substeps:.4g} s "
+                f"exceeds {MAX_SUBSTEP} s (RK4 would be unstable on the 0.1 s fin lag); "
+                f"raise substeps to at least {math.ceil(h / MAX_SUBSTEP)}")
+        u = prepare_inputs(self.model, inputs)
+        x_new = rk4_advance(x.tolist(), u, self.model.c, h, self.substeps)
+        if not all(map(math.isfinite, x_new)):
+            bad = [i for i in range(N_STATES) if not math.isfinite(x_new[i])]
+            raise FloatingPointError(f"FossenRemus100Plant.step: state diverged at t = {t!r} "
+                                     f"(non-finite entries {bad}) over a step of {h!r} s")
+        return np.array(x_new)
+
+    def outputs(self, x: np.ndarray, inputs: PlantInputs) -> PlantOutputs:
+        x = self._check_state(x)
+        eta, nu = x[:6].copy(), x[6:12].copy()
+        phi, theta, psi = eta[3:]
+        R = rotation_zyx(phi, theta, psi)
+        cphi, sphi, cth, tth = math.cos(phi), math.sin(phi), math.cos(theta), math.tan(theta)
+        T = np.array([[1.0, sphi * tth, cphi * tth], [0.0, cphi, -sphi],
+                      [0.0, sphi / cth, cphi / cth]])
+        eta_dot = np.concatenate([R @ nu[:3], T @ nu[3:]])
+        current = np.asarray(inputs.current_ned, dtype=float)
+        if current.shape != (3,):
+            raise ValueError(f"FossenRemus100Plant.outputs: current_ned must have shape (3,), "
+                             f"got {current.shape}")
+        v_r = nu[:3] - R.T @ current
+        return PlantOutputs(eta=eta, nu=nu, eta_dot=eta_dot, depth=float(eta[2]),
+                            speed=float(np.linalg.norm(v_r)), rudder_actual=float(x[12]),
+                            stern_plane_actual=float(x[13]), propeller_rpm_actual=float(x[14]))
+
+
+def rotation_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R(Theta) = Rz(psi) Ry(theta) Rx(phi), body to NED (Fossen eq. 2.18)."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    return np.array([
+        [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
+        [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
+        [-sth, cth * sphi, cth * cphi]])
+
+
+# ---------------------------------------------------------------------------
+# Benchmark: python -m plant.fossen
+
+
+def bench(n_steps: int = 5000, h: float = 0.05, substeps: int = 1) -> float:
+    """Microseconds per communication step (RK4 substeps included), straight run at 1525 rpm."""
+    plant = FossenRemus100Plant(substeps=substeps)
+    x = plant.initial_state(np.zeros(6), np.zeros(6))
+    inputs = PlantInputs(rudder=math.radians(5.0), stern_plane=math.radians(2.0),
+                         propeller_rpm=1525.0)
+    t0 = time.perf_counter()
+    for k in range(n_steps):
+        x = plant.step(x, inputs, k * h, h)
+    return (time.perf_counter() - t0) / n_steps * 1e6
+
+
+if __name__ == "__main__":
+    us_rhs_start = time.perf_counter()
+    _m = build_model()
+    _u = prepare_inputs(_m, PlantInputs(propeller_rpm=1525.0))
+    _x = [0.0] * N_STATES
+    _x[6] = 2.0
+    for _ in range(20000):
+        _rhs(_x, _u, _m.c)
+    us_rhs = (time.perf_counter() - us_rhs_start) / 20000 * 1e6
+    print(f"rhs evaluation: {us_rhs:.1f} us")
+    for sub in (1, 4):
+        print(f"RK4 step (substeps={sub}, h=0.05 s): {bench(substeps=sub):.1f} us/step")
