@@ -129,6 +129,7 @@ class PortSlave(Fmi2Slave):
         self._real_inputs = [p.name for p in self.PORTS
                              if p.causality == "input" and p.type == "Real"]
         self.initialized = False
+        self.start_time = 0.0
 
     def _register(self, p: Port) -> None:
         conv = _CONVERT[p.type]
@@ -202,6 +203,10 @@ class PortSlave(Fmi2Slave):
             if p.choices is not None and x not in p.choices:
                 problems.append(f"parameter {p.name} = {x!r} is not one of {list(p.choices)}")
         return problems
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        self.start_time = float(start_time)
 
     def exit_initialization_mode(self) -> None:
         problems = self.check_parameters()

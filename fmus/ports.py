@@ -46,6 +46,10 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     "N.s": ({"kg": 1, "m": 1, "s": -1}, 1.0),
     "N.m.s": ({"kg": 1, "m": 2, "s": -1}, 1.0),
     "kg/rad": ({"kg": 1, "rad": -1}, 1.0),
+    "m2": ({"m": 2}, 1.0),
+    "s/m": ({"s": 1, "m": -1}, 1.0),
+    "1/rad": ({"rad": -1}, 1.0),
+    "deg": ({"rad": 1}, math.pi / 180.0),
     "kg.m/rad": ({"kg": 1, "m": 1, "rad": -1}, 1.0),
     "kg.m/rad2": ({"kg": 1, "m": 1, "rad": -2}, 1.0),
     "kg.m2/rad2": ({"kg": 1, "m": 2, "rad": -2}, 1.0),
@@ -58,7 +62,7 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
 TOML_UNITS = {
     "N m": "N.m", "kg m": "kg.m", "kg m/rad": "kg.m/rad", "kg m/rad^2": "kg.m/rad2",
     "kg m^2": "kg.m2", "kg m^2/rad^2": "kg.m2/rad2", "kg/(m rad)": "kg/(m.rad)",
-    "kg/m^3": "kg/m3", "m/s^2": "m/s2", "": "1", "-": "1",
+    "kg/m^3": "kg/m3", "m/s^2": "m/s2", "m^2": "m2", "": "1", "-": "1",
 }
 
 
@@ -169,6 +173,9 @@ TAU_LABELS = ("X, surge force", "Y, sway force", "Z, heave force",
               "K, roll moment", "M, pitch moment", "N, yaw moment")
 TAU_UNITS = ("N", "N", "N", "N.m", "N.m", "N.m")
 NED_LABELS = ("north", "east", "down")
+SIGN_RUDDER = ("positive gives a positive sway force at the stern and a negative yaw moment, "
+               "i.e. a turn to port (Prestero's convention)")
+SIGN_STERN = "positive gives a negative pitch moment: nose down and a dive (Prestero's convention)"
 
 
 def check_table(ports: Sequence[Port]) -> None:

@@ -21,15 +21,13 @@ from ..ports import (
     NED_LABELS,
     NU_LABELS,
     NU_UNITS,
+    SIGN_RUDDER,
+    SIGN_STERN,
     TAU_LABELS,
     TAU_UNITS,
     Port,
     vector,
 )
-
-SIGN_RUDDER = ("positive gives a positive sway force at the stern and a negative yaw moment, "
-               "i.e. a turn to port (Prestero's convention)")
-SIGN_STERN = "positive gives a negative pitch moment: nose down and a dive (Prestero's convention)"
 
 PLANT_IO: tuple[Port, ...] = (
     Port("rudder", "input", f"Rudder angle command; {SIGN_RUDDER}", unit="rad", start=0.0),
@@ -98,7 +96,10 @@ class PlantSlave(PortSlave):
 
     def step(self, t: float, h: float) -> None:
         inputs = self.plant_inputs()
-        x = np.asarray(self.plant.step(self.x, inputs, t, h), dtype=float)
+        try:
+            x = np.asarray(self.plant.step(self.x, inputs, t, h), dtype=float)
+        except (ArithmeticError, ValueError) as exc:  # non-finite state, Euler singularity
+            raise Diverged(f"plant step over [{t!r}, {t + h!r}] failed: {exc}") from None
         if not np.all(np.isfinite(x)):
             bad = int(np.flatnonzero(~np.isfinite(x))[0])
             raise Diverged(f"plant state entry {bad} became {x[bad]!r} over [{t!r}, {t + h!r}]")

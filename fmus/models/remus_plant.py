@@ -9,7 +9,7 @@ value of the default set, prestero2001) takes the value of the chosen
 
 from __future__ import annotations
 
-from plant.params import COEFFICIENTS, DEFAULT_SET, load_parameter_set
+from plant.params import COEFFICIENTS, DEFAULT_SET, available_sets, load_parameter_set
 
 from ..base import ParameterProblem
 from ..ports import Port, fmi_unit
@@ -17,6 +17,9 @@ from .plant_base import PLANT_COMMON_PARAMETERS, PLANT_IO, PlantSlave
 
 MODELS = ("6dof", "paper_diving", "paper_steering")
 _DEFAULT = load_parameter_set(DEFAULT_SET)
+# The shipped sets are read at import: a later instance in the same process
+# reuses this module, whose extracted folder the importer may have deleted.
+_SHIPPED = {name: load_parameter_set(name) for name in available_sets()}
 _POSITIVE = {"m", "W", "B", "g", "rho", "I_xx", "I_yy", "I_zz", "fin_limit", "X_prop_nominal",
              "rpm_nominal", "thrust_limit"}
 _NON_NEGATIVE = {"fin_time_constant", "prop_time_constant"}
@@ -62,7 +65,8 @@ step, inputs held over the step. See plant/ docstrings for the full equations.</
 
     def params(self):
         """The coefficient set chosen by parameter_set, with the overriding parameters."""
-        base = load_parameter_set(self.v["parameter_set"])
+        name = self.v["parameter_set"]
+        base = _SHIPPED[name] if name in _SHIPPED else load_parameter_set(name)
         overrides = {n: self.v[n] for n in COEFFICIENTS if self.v[n] != getattr(_DEFAULT, n)}
         return base.replace(**overrides) if overrides else base
 
@@ -76,8 +80,8 @@ step, inputs held over the step. See plant/ docstrings for the full equations.</
             from plant.paper_models import PaperSteeringPlant
             return PaperSteeringPlant(params, substeps=n)
         try:
-            from plant.remus6dof import Remus6DofPlant
+            from plant.remus6dof import Remus6DOFPlant
         except ImportError as exc:
             raise ParameterProblem(f"parameter model = {model!r}: the 6-DOF plant is not "
                                    f"available in this build ({exc})") from None
-        return Remus6DofPlant(params, substeps=n)
+        return Remus6DOFPlant(params, substeps=n)

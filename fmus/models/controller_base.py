@@ -1,0 +1,177 @@
+"""Shared slave of the controller FMUs (RbfSmcController, PidController): identical ports.
+
+Each doStep(t, h) calls ``controller.step(state, meas, ref, t, h)`` of the
+controller package with the measurement and reference on the input ports:
+the outputs written are those at time t (computed from the inputs at t) and
+the internal state (weights, integrators) is advanced to t + h. Seen from
+the master, the outputs after doStep(t, h) are the controller's answer to
+the inputs set before it. The initial outputs (after
+fmi2ExitInitializationMode) are the answer to the initial inputs, with the
+state left untouched.
+
+Per-DOF parameter vectors (``Lambda[1..6]`` etc.) are indexed like eta; the
+mode picks which entries are used (paper_steering: 1, 2; paper_diving: 3, 5;
+auv_6dof: 1 = surge speed, 5 = pitch, 6 = heading).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+import numpy as np
+
+from controller.allocation import AllocationParams
+from controller.api import MODE_CHANNELS, Measurement, Reference
+from controller.guidance import DepthToPitch
+
+from ..base import Diverged, ParameterProblem, PortSlave
+from ..ports import (
+    ETA_DDOT_UNITS,
+    ETA_DOT_UNITS,
+    ETA_LABELS,
+    ETA_UNITS,
+    NU_LABELS,
+    NU_UNITS,
+    SIGN_RUDDER,
+    SIGN_STERN,
+    TAU_LABELS,
+    TAU_UNITS,
+    Port,
+    vector,
+)
+
+MODES = tuple(MODE_CHANNELS)
+MODE_TEXT = ('"paper_steering" (x, y -> tau[1], tau[2]), "paper_diving" (z, theta -> '
+             'tau[3], tau[5]), "auv_6dof" (surge speed u_d, depth through pitch, heading; '
+             'allocated to propeller, stern plane and rudder)')
+
+CONTROLLER_IO: tuple[Port, ...] = (
+    *vector("eta", "input", ETA_LABELS, ETA_UNITS, "Measured position and attitude", start=0.0),
+    *vector("eta_dot", "input", ETA_LABELS, ETA_DOT_UNITS, "Measured time derivative of eta",
+            start=0.0),
+    *vector("nu", "input", NU_LABELS, NU_UNITS, "Measured body velocity", start=0.0),
+    *vector("eta_d", "input", ETA_LABELS, ETA_UNITS, "Reference eta_d", start=0.0),
+    *vector("eta_d_dot", "input", ETA_LABELS, ETA_DOT_UNITS,
+            "First time derivative of the reference", start=0.0),
+    *vector("eta_d_ddot", "input", ETA_LABELS, ETA_DDOT_UNITS,
+            "Second time derivative of the reference", start=0.0),
+    Port("u_d", "input", "Surge speed reference (auv_6dof mode)", unit="m/s", start=0.0),
+    *vector("tau", "output", TAU_LABELS, TAU_UNITS,
+            "Generalised force command, body frame (connect to the plant's tau_ext in the "
+            "paper modes; in auv_6dof the force the actuator commands are allocated from)"),
+    Port("rudder", "output", f"Rudder command (auv_6dof, else 0); {SIGN_RUDDER}", unit="rad"),
+    Port("stern_plane", "output", f"Stern-plane command (auv_6dof, else 0); {SIGN_STERN}",
+         unit="rad"),
+    Port("propeller_rpm", "output", "Propeller command (auv_6dof, else 0); positive pushes "
+         "forward", unit="rpm"),
+    *vector("s", "output", ETA_LABELS, "1",
+            "Sliding variable s = de + Lambda e of the channel in this DOF slot (m/s or "
+            "rad/s; 0 for unused DOFs)"),
+    *vector("f_hat", "output", TAU_LABELS, TAU_UNITS,
+            "Network output f_hat (RBF-SMC) or integral term (PID) of the channel in this slot"),
+    Port("W_norm", "output", "Frobenius norm of all network weights (0 without a network)",
+         unit="1"),
+    Port("theta_d", "output", "Pitch set-point of the depth outer loop (auv_6dof, else 0)",
+         unit="rad"),
+)
+
+_ALLOC_DEFAULT = AllocationParams()
+_DEPTH_DEFAULT = DepthToPitch()
+_ALLOC_UNITS = {"Y_uudr": "kg/(m.rad)", "N_uudr": "kg/rad", "Z_uuds": "kg/(m.rad)",
+                "M_uuds": "kg/rad", "X_prop_nominal": "N", "rpm_nominal": "rpm",
+                "fin_limit": "rad", "rpm_min": "rpm", "rpm_max": "rpm", "u_min": "m/s"}
+
+CONTROLLER_COMMON_PARAMETERS: tuple[Port, ...] = (
+    Port("depth_lookahead", "parameter", "Depth outer loop lookahead, theta_d = "
+         "-atan((z_d - z) / lookahead) (auv_6dof)", unit="m",
+         start=_DEPTH_DEFAULT.lookahead, min=0.0),
+    Port("theta_max", "parameter", "Depth outer loop pitch limit (auv_6dof)", unit="rad",
+         start=_DEPTH_DEFAULT.theta_max, min=0.0, max=math.pi / 2),
+    *(Port(f"alloc_{f.name}", "parameter",
+           f"Actuator allocation coefficient {f.name} (auv_6dof; default Prestero 2001 or "
+           "the controller package's choice)", unit=_ALLOC_UNITS[f.name],
+           start=float(getattr(_ALLOC_DEFAULT, f.name)))
+      for f in fields(AllocationParams)),
+    *vector("tau_max", "parameter", TAU_LABELS, TAU_UNITS,
+            "Output limit |tau| <= tau_max of the channel in this slot; 0: no limit",
+            start=0.0, min=0.0),
+    Port("freeze_when_saturated", "parameter", "Hold the weights or integral of a channel "
+         "whose output was clipped (anti-windup)", type="Boolean", start=True),
+)
+
+
+def per_dof(v: np.ndarray, channels: tuple[int, ...], preset, name: str, sentinel=-1.0):
+    """Per-channel array from a per-DOF parameter vector; ``sentinel`` entries take the preset."""
+    preset = np.broadcast_to(np.asarray(preset, dtype=float), (len(channels),))
+    out = []
+    for k, i in enumerate(channels):
+        x = float(v[i])
+        if x == sentinel:
+            out.append(float(preset[k]))
+        elif x < 0:
+            raise ParameterProblem(f"parameter {name}[{i + 1}] = {x!r} is negative "
+                                   f"(use {sentinel} for the mode preset)")
+        else:
+            out.append(x)
+    return np.array(out)
+
+
+class ControllerSlave(PortSlave):
+    """Base of the controller FMUs. Subclasses implement ``make_controller()``."""
+
+    DEFAULT_EXPERIMENT = (0.0, 100.0, 0.01)
+
+    def make_controller(self):
+        raise NotImplementedError
+
+    def channels(self) -> tuple[int, ...]:
+        return MODE_CHANNELS[self.v["mode"]]
+
+    def common_options(self) -> dict:
+        v = self.v
+        ch = self.channels()
+        tau_max = self.vec("tau_max")[list(ch)]
+        alloc = AllocationParams(**{f.name: v[f"alloc_{f.name}"] for f in fields(AllocationParams)})
+        return {
+            # 0 = no limit; the library wants finite limits, so the largest float stands in
+            "tau_max": (None if np.all(tau_max == 0)
+                        else np.where(tau_max == 0, np.finfo(float).max, tau_max)),
+            "freeze_when_saturated": bool(v["freeze_when_saturated"]),
+            "depth_loop": DepthToPitch(lookahead=v["depth_lookahead"], theta_max=v["theta_max"]),
+            "alloc": alloc if v["mode"] == "auv_6dof" else None,
+        }
+
+    def measurement(self) -> tuple[Measurement, Reference]:
+        meas = Measurement(eta=self.vec("eta"), eta_dot=self.vec("eta_dot"), nu=self.vec("nu"))
+        ref = Reference(eta_d=self.vec("eta_d"), eta_d_dot=self.vec("eta_d_dot"),
+                        eta_d_ddot=self.vec("eta_d_ddot"), u_d=self.v["u_d"])
+        return meas, ref
+
+    def setup(self) -> None:
+        self.ctrl = self.make_controller()
+        self.state = self.ctrl.initial_state()
+        meas, ref = self.measurement()
+        _, out = self.ctrl.step(self.state, meas, ref, self.start_time, 0.0)
+        self.write_outputs(out)
+
+    def write_outputs(self, out) -> None:
+        self.set_outputs(tau=out.tau, rudder=out.rudder, stern_plane=out.stern_plane,
+                         propeller_rpm=out.propeller_rpm, s=out.s, f_hat=out.f_hat,
+                         W_norm=out.W_norm, theta_d=out.theta_d)
+
+    def step(self, t: float, h: float) -> None:
+        meas, ref = self.measurement()
+        state, out = self.ctrl.step(self.state, meas, ref, t, h)
+        values = np.concatenate([out.tau, out.s, out.f_hat, np.ravel(state.W), state.z])
+        if not np.all(np.isfinite(values)):
+            raise Diverged(f"controller output or state became non-finite at t = {t!r}: "
+                           f"tau = {out.tau.tolist()}")
+        self.state = state
+        self.write_outputs(out)
+
+    def internal_state(self) -> dict:
+        return {"state": self.state}
+
+    def restore_internal_state(self, state: dict) -> None:
+        self.state = state["state"]
