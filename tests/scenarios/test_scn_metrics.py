@@ -1,0 +1,68 @@
+"""Metrics on signals with known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from scenarios.metrics import (
+    after,
+    control_figures,
+    error_signal,
+    overshoot_percent,
+    rms,
+    settling_time,
+)
+
+t = np.linspace(0.0, 10.0, 1001)  # 0.01 s grid
+
+
+def test_error_norm_and_rms_after_transient():
+    # desired circle, actual offset by (3, 4): error norm 5 everywhere
+    xd, yd = np.cos(t), np.sin(t)
+    e = error_signal([xd + 3, yd + 4], [xd, yd])
+    assert np.allclose(e, 5.0)
+    assert rms(after(t, e, 2.0)) == pytest.approx(5.0)
+    assert len(after(t, e, 2.0)) == 801
+
+
+def test_angle_error_wraps():
+    e = error_signal([np.full_like(t, math.pi - 0.1)], [np.full_like(t, -math.pi + 0.1)],
+                     angle=True)
+    assert np.allclose(e, 0.2)
+
+
+def test_settling_time_of_first_order_step():
+    tau = 1.0
+    y = 1.0 - np.exp(-t / tau)
+    # 2 % band: exp(-t) = 0.02 -> t = ln 50 = 3.912 s; the first grid point inside
+    ts = settling_time(t, y, 1.0, 0.02)
+    assert ts == pytest.approx(math.log(50.0), abs=0.011)
+    assert ts >= math.log(50.0)
+    assert overshoot_percent(y, 1.0) == 0.0
+
+
+def test_settling_and_overshoot_of_second_order_step():
+    zeta, wn = 0.5, 2.0
+    wd = wn * math.sqrt(1 - zeta**2)
+    phi = math.acos(zeta)
+    y = 1 - np.exp(-zeta * wn * t) * np.sin(wd * t + phi) / math.sqrt(1 - zeta**2)
+    expected_os = 100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2))  # 16.3 %
+    assert overshoot_percent(y, 1.0) == pytest.approx(expected_os, rel=1e-3)
+    ts = settling_time(t, y, 1.0)
+    assert np.all(np.abs(y[t >= ts] - 1.0) <= 0.02)
+    assert np.abs(y[t < ts][-1] - 1.0) > 0.02
+
+
+def test_never_settles_is_none():
+    assert settling_time(t, np.sin(t), 0.5) is None
+
+
+def test_control_figures():
+    u = np.sin(2 * math.pi * t)  # 10 periods
+    f = control_figures(t, u, limit=2.0)
+    assert f["integral_sq"] == pytest.approx(5.0, rel=1e-4)  # mean of sin^2 is 1/2
+    assert f["integral_abs"] == pytest.approx(20 / math.pi, rel=1e-3)
+    assert f["total_variation_per_s"] == pytest.approx(4.0, rel=1e-3)  # 4 per period
+    assert f["peak"] == pytest.approx(1.0, abs=1e-3)
+    assert f["peak_fraction_of_limit"] == pytest.approx(0.5, abs=1e-3)
