@@ -1,0 +1,46 @@
+"""Fixtures of the FMU tests: every FMU built once per session into a temporary folder."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from fmus.build import ROOT
+from fmus.testing import Instance, built_fmus, cleanup_extracted, free_all
+
+
+@pytest.fixture(scope="session")
+def fmu_paths(tmp_path_factory):
+    """Model name -> built .fmu (fmus.testing builds once per process)."""
+    return built_fmus(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _cleanup():
+    yield
+    cleanup_extracted()
+
+
+@pytest.fixture
+def make(fmu_paths):
+    """make(model, **start_values) -> an initialised Instance, freed after the test."""
+    made = []
+
+    def _make(model, name="inst", initialize=True, start_time=0.0, **start_values):
+        inst = Instance(fmu_paths[model], name=name, start_values=start_values,
+                        start_time=start_time, initialize=initialize)
+        made.append(inst)
+        return inst
+
+    yield _make
+    free_all(made)
+
+
+@pytest.fixture
+def source_copy(tmp_path):
+    """A frozen copy of plant/, controller/, fmus/ (a src_root for fmus.build)."""
+    root = tmp_path / "src"
+    for pkg in ("plant", "controller", "fmus"):
+        shutil.copytree(ROOT / pkg, root / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    return root
