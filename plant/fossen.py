@@ -81,6 +81,8 @@ import numpy as np
 
 from .interface import PlantInputs, PlantOutputs
 
+_cos, _sin, _sqrt, _atan2, _exp = math.cos, math.sin, math.sqrt, math.atan2, math.exp
+
 _FOSSEN = "Fossen (2021) Handbook 2nd ed.; remus100 of MSS / PythonVehicleSimulator"
 
 
@@ -296,6 +298,9 @@ def build_model(params: FossenRemus100Params | None = None) -> FossenRemus100Mod
     M_A = np.diag([m * k1, m * k2, m * k2, p.roll_added_inertia_ratio * I_x, kp * I_y, kp * I_y])
     M = M_RB + M_A
     M_inv = np.linalg.inv(M)
+    pattern = np.eye(6, dtype=bool)
+    pattern[0, 4] = pattern[4, 0] = pattern[1, 3] = pattern[3, 1] = True
+    sparse = bool(np.all(M_inv[~pattern] == 0.0))
     gm = W * (p.z_g - p.z_b)  # metacentric restoring, N m
     omega_roll = math.sqrt(gm / M[3, 3])
     omega_pitch = math.sqrt(gm / M[4, 4])
@@ -332,8 +337,8 @@ def build_model(params: FossenRemus100Params | None = None) -> FossenRemus100Mod
         p.x_fin,
         # actuator lags
         1.0 / p.fin_time_constant, 1.0 / p.prop_time_constant,
-        # inverse mass matrix (row major)
-        *M_inv.ravel().tolist(),
+        # inverse mass matrix (row major), and whether it has the z-offset-only pattern
+        *M_inv.ravel().tolist(), sparse,
     )
     return FossenRemus100Model(
         params=p, m=m, W=W, B=B, I_cg=I_cg, k_factors=(k1, k2, kp), M_RB=M_RB, M_A=M_A, M=M,
@@ -360,33 +365,25 @@ def propeller_thrust_torque(model: FossenRemus100Model, rpm: float,
     return thrust_k * (KT_0 * n * n + KT_J * jn), torque_k * (KQ_0 * n * n + KQ_J * jn)
 
 
-def _poly_pieces(v_r: float, r: float, lo: float, hi: float) -> tuple[float, float]:
-    """int s^2 dx and int x s^2 dx over [lo, hi], s = v_r + x r (closed form)."""
-    d1, d2 = hi - lo, hi * hi - lo * lo
-    d3, d4 = hi * hi * hi - lo * lo * lo, hi**4 - lo**4
-    vv, vr, rr = v_r * v_r, v_r * r, r * r
-    return (vv * d1 + vr * d2 + rr * d3 / 3.0,
-            vv * d2 / 2.0 + 2.0 * vr * d3 / 3.0 + rr * d4 / 4.0)
-
-
 def crossflow_integrals(v_r: float, r: float, half_length: float) -> tuple[float, float]:
     """Exact int |s| s dx and int x |s| s dx over [-L/2, L/2] with s = v_r + x r.
 
-    The integrand is a signed quadratic with one kink where s = 0; split there,
-    each piece is a polynomial integrated in closed form (no strip sum).
+    Closed form: with s|s| = d/ds (s^2 |s| / 3) and x = (s - v_r)/r,
+    I0 = [s^2 |s| / 3] / r and I1 = [s^3 |s| / 4 - v_r s^2 |s| / 3] / r^2 between
+    the hull ends. When s keeps one sign over the hull (|v_r| >= |r| L/2; also
+    the small-r case, where the form above would cancel) the polynomial
+    integral of sgn(v_r) s^2 is used instead. Exact either way (no strip sum).
     """
     h = half_length
-    if r != 0.0 and -h < -v_r / r < h:
-        x0 = -v_r / r
-        a0, a1 = _poly_pieces(v_r, r, -h, x0)
-        b0, b1 = _poly_pieces(v_r, r, x0, h)
-        if r > 0.0:  # s < 0 aft of x0, > 0 forward
-            return b0 - a0, b1 - a1
-        return a0 - b0, a1 - b1
-    # one sign over the hull (the sign of s at midships, v_r)
-    sgn = 1.0 if v_r > 0.0 or (v_r == 0.0 and r >= 0.0) else -1.0
-    h3 = h * h * h
-    return sgn * (2.0 * h * v_r * v_r + 2.0 * h3 * r * r / 3.0), sgn * 4.0 * h3 * v_r * r / 3.0
+    if abs(v_r) >= abs(r) * h:
+        h3 = h * h * h
+        if v_r >= 0.0:
+            return 2.0 * h * v_r * v_r + 2.0 * h3 * r * r / 3.0, 4.0 * h3 * v_r * r / 3.0
+        return -2.0 * h * v_r * v_r - 2.0 * h3 * r * r / 3.0, -4.0 * h3 * v_r * r / 3.0
+    s1, s2 = v_r - r * h, v_r + r * h  # opposite signs: no cancellation below
+    g1, g2 = s1 * s1 * abs(s1), s2 * s2 * abs(s2)  # s^2 |s|
+    return ((g2 - g1) / (3.0 * r),
+            ((g2 * s2 - g1 * s1) / 4.0 - v_r * (g2 - g1) / 3.0) / (r * r))
 
 
 # index of the propeller constants in model.c (counted from build_model's layout)
@@ -400,8 +397,30 @@ def prepare_inputs(model: FossenRemus100Model, inputs: PlantInputs) -> tuple:
     """Validate PlantInputs and turn them into the flat tuple the right-hand side reads.
 
     Commands are clipped to the actuator limits here (fins +/-fin_limit, rpm
-    rpm_min..rpm_max), in the project's sign convention.
+    rpm_min..rpm_max), in the project's sign convention. A fast path handles
+    well-formed inputs; anything else goes through the checks that name the
+    offending field.
     """
+    try:
+        rud = float(inputs.rudder)
+        stern = float(inputs.stern_plane)
+        rpm = float(inputs.propeller_rpm)
+        tau = inputs.tau_ext.tolist()
+        cur = inputs.current_ned.tolist()
+        ok = (len(tau) == 6 and len(cur) == 3
+              and math.isfinite(rud + stern + rpm + sum(tau) + sum(cur)))
+    except (TypeError, ValueError, AttributeError):
+        ok = False
+    if not ok:
+        rud, stern, rpm, tau, cur = _checked_inputs(inputs)
+    lim = model.fin_limit
+    p = model.params
+    return (min(max(rud, -lim), lim), min(max(stern, -lim), lim),
+            min(max(rpm, p.rpm_min), p.rpm_max), *tau, *cur)
+
+
+def _checked_inputs(inputs: PlantInputs):
+    """The slow path of prepare_inputs: every field checked, errors name the field."""
     where = "FossenRemus100Plant inputs"
     vals = []
     for name in ("rudder", "stern_plane", "propeller_rpm"):
@@ -413,26 +432,19 @@ def prepare_inputs(model: FossenRemus100Model, inputs: PlantInputs) -> tuple:
         if not math.isfinite(v):
             raise ValueError(f"{where}: {name} must be finite, got {v!r}")
         vals.append(v)
-    lim = model.fin_limit
-    p = model.params
-    rudder = min(max(vals[0], -lim), lim)
-    stern = min(max(vals[1], -lim), lim)
-    rpm = min(max(vals[2], p.rpm_min), p.rpm_max)
-    out = [rudder, stern, rpm]
     for name, n in (("tau_ext", 6), ("current_ned", 3)):
         arr = getattr(inputs, name)
-        if not (isinstance(arr, np.ndarray) and arr.dtype == np.float64):
-            try:
-                arr = np.asarray(arr, dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"{where}: {name} must be {n} numbers, got {arr!r}") from None
+        try:
+            arr = np.asarray(arr, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: {name} must be {n} numbers, got {arr!r}") from None
         if arr.shape != (n,):
             raise ValueError(f"{where}: {name} must have shape ({n},), got {arr.shape}")
         values = arr.tolist()
         if not all(map(math.isfinite, values)):
             raise ValueError(f"{where}: {name} must be finite, got {values}")
-        out += values
-    return tuple(out)
+        vals.append(values)
+    return vals
 
 
 def _rhs(x: list, u: tuple, c: tuple) -> list:
@@ -452,13 +464,13 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
      inv_Tf, inv_Tn,
      i00, i01, i02, i03, i04, i05, i10, i11, i12, i13, i14, i15,
      i20, i21, i22, i23, i24, i25, i30, i31, i32, i33, i34, i35,
-     i40, i41, i42, i43, i44, i45, i50, i51, i52, i53, i54, i55) = c
+     i40, i41, i42, i43, i44, i45, i50, i51, i52, i53, i54, i55, sparse) = c
     (rud_c, stern_c, rpm_c, tX, tY, tZ, tK, tM, tN, cN, cE, cD) = u
     (_, _, _, phi, theta, psi, uu, v, w, p, q, r, rud, stern, rpm) = x
 
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
+    cphi, sphi = _cos(phi), _sin(phi)
+    cth, sth = _cos(theta), _sin(theta)
+    cpsi, spsi = _cos(psi), _sin(psi)
     if abs(cth) < 1e-9:
         raise FloatingPointError(f"Fossen REMUS 100: pitch theta = {theta!r} rad is at the Euler "
                                  "singularity (+/-90 deg); J(eta) is undefined")
@@ -474,7 +486,7 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
     Urh2 = ur * ur + vr * vr
     Urv2 = ur * ur + wr * wr
     Ur2 = Urh2 + wr * wr
-    Ur = math.sqrt(Ur2)
+    Ur = _sqrt(Ur2)
 
     # generalised force on the right-hand side, started with tau_ext
     X, Y, Z, K, Mm, N = tX, tY, tZ, tK, tM, tN
@@ -501,10 +513,10 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
     # fore-aft symmetric spheroid is mirrored (x -> -x), else atan2 = +/-pi would
     # give a full lift force from a purely axial flow.
     if Urv2 > 0.0:
-        Urv = math.sqrt(Urv2)
+        Urv = _sqrt(Urv2)
         aft = ur < 0.0
         ca, sa = (-ur if aft else ur) / Urv, wr / Urv
-        CL = CL_a * math.atan2(wr, -ur if aft else ur)
+        CL = CL_a * _atan2(wr, -ur if aft else ur)
         CD = CD_0 + CL * CL * ind_k
         Fd = qS * Ur2 * CD
         Fl = qS * Ur2 * CL
@@ -515,10 +527,9 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
         X -= qS * Ur2 * CD_0  # alpha = 0: drag only, along -x
 
     # cross-flow drag, horizontal plane, exact strip integral
-    if vr != 0.0 or r != 0.0:
-        I0, I1 = crossflow_integrals(vr, r, half_L)
-        Y += cf_k * I0
-        N += cf_k * I1
+    I0, I1 = crossflow_integrals(vr, r, half_L)
+    Y += cf_k * I0
+    N += cf_k * I1
 
     # C_RB(nu_r) nu_r: m (w x v + w x (w x r_g)), w x (I_o w) + m r_g x (w x v)
     oxv1 = q * wr - r * vr
@@ -545,7 +556,7 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
     N -= (A55 - A44) * q * p
 
     # linear damping D(nu_r) nu_r
-    ef = math.exp(-fade * Ur)
+    ef = _exp(-fade * Ur)
     X -= D11 * ef * ur
     Y -= D22 * ef * vr
     Z -= D33 * wr
@@ -562,6 +573,16 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
     N -= -gx * cth * sphi - gy * sth
 
     # nu_dot = M^-1 tau + nu_c_dot, nu_c_dot = -(omega x v_c^b)
+    if sparse:  # CG offset only in z: M couples surge-pitch and sway-roll, nothing else
+        nu_dot = (i00 * X + i04 * Mm, i11 * Y + i13 * K, i22 * Z,
+                  i31 * Y + i33 * K, i40 * X + i44 * Mm, i55 * N)
+    else:
+        nu_dot = (i00 * X + i01 * Y + i02 * Z + i03 * K + i04 * Mm + i05 * N,
+                  i10 * X + i11 * Y + i12 * Z + i13 * K + i14 * Mm + i15 * N,
+                  i20 * X + i21 * Y + i22 * Z + i23 * K + i24 * Mm + i25 * N,
+                  i30 * X + i31 * Y + i32 * Z + i33 * K + i34 * Mm + i35 * N,
+                  i40 * X + i41 * Y + i42 * Z + i43 * K + i44 * Mm + i45 * N,
+                  i50 * X + i51 * Y + i52 * Z + i53 * K + i54 * Mm + i55 * N)
     return [
         R11 * uu + R12 * v + R13 * w,
         R21 * uu + R22 * v + R23 * w,
@@ -569,12 +590,12 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
         p + (sphi * q + cphi * r) * sth / cth,
         cphi * q - sphi * r,
         (sphi * q + cphi * r) / cth,
-        i00 * X + i01 * Y + i02 * Z + i03 * K + i04 * Mm + i05 * N + (vc * r - wc * q),
-        i10 * X + i11 * Y + i12 * Z + i13 * K + i14 * Mm + i15 * N + (wc * p - uc * r),
-        i20 * X + i21 * Y + i22 * Z + i23 * K + i24 * Mm + i25 * N + (uc * q - vc * p),
-        i30 * X + i31 * Y + i32 * Z + i33 * K + i34 * Mm + i35 * N,
-        i40 * X + i41 * Y + i42 * Z + i43 * K + i44 * Mm + i45 * N,
-        i50 * X + i51 * Y + i52 * Z + i53 * K + i54 * Mm + i55 * N,
+        nu_dot[0] + (vc * r - wc * q),
+        nu_dot[1] + (wc * p - uc * r),
+        nu_dot[2] + (uc * q - vc * p),
+        nu_dot[3],
+        nu_dot[4],
+        nu_dot[5],
         (rud_c - rud) * inv_Tf,
         (stern_c - stern) * inv_Tf,
         (rpm_c - rpm) * inv_Tn,
@@ -714,27 +735,49 @@ def rotation_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
 # Benchmark: python -m plant.fossen
 
 
-def bench(n_steps: int = 5000, h: float = 0.05, substeps: int = 1) -> float:
-    """Microseconds per communication step (RK4 substeps included), straight run at 1525 rpm."""
+def bench(n_steps: int = 500, repeats: int = 7, h: float = 0.05, substeps: int = 1,
+          clock=time.perf_counter) -> float:
+    """Microseconds per communication step (all RK4 substeps), turning and diving at 1525 rpm.
+
+    Best of ``repeats`` blocks of ``n_steps`` steps, so that other processes on
+    the machine inflate the figure less; ``clock=time.process_time`` counts
+    this process's CPU time only (for a loaded machine).
+    """
     plant = FossenRemus100Plant(substeps=substeps)
     x = plant.initial_state(np.zeros(6), np.zeros(6))
     inputs = PlantInputs(rudder=math.radians(5.0), stern_plane=math.radians(2.0),
                          propeller_rpm=1525.0)
-    t0 = time.perf_counter()
-    for k in range(n_steps):
-        x = plant.step(x, inputs, k * h, h)
-    return (time.perf_counter() - t0) / n_steps * 1e6
+    best = math.inf
+    k = 0
+    for _ in range(repeats):
+        t0 = clock()
+        for _ in range(n_steps):
+            x = plant.step(x, inputs, k * h, h)
+            k += 1
+        best = min(best, clock() - t0)
+    return best / n_steps * 1e6
+
+
+def bench_rhs(n_calls: int = 5000, repeats: int = 7, clock=time.perf_counter) -> float:
+    """Microseconds per right-hand-side evaluation in a turn (best of ``repeats`` blocks)."""
+    model = build_model()
+    u = prepare_inputs(model, PlantInputs(rudder=0.1, stern_plane=0.05, propeller_rpm=1525.0))
+    x = [0.0] * N_STATES
+    x[6:12] = [2.4, 0.2, 0.05, 0.01, 0.01, -0.1]
+    x[12:] = [0.1, 0.05, 1525.0]
+    c = model.c
+    best = math.inf
+    for _ in range(repeats):
+        t0 = clock()
+        for _ in range(n_calls):
+            _rhs(x, u, c)
+        best = min(best, clock() - t0)
+    return best / n_calls * 1e6
 
 
 if __name__ == "__main__":
-    us_rhs_start = time.perf_counter()
-    _m = build_model()
-    _u = prepare_inputs(_m, PlantInputs(propeller_rpm=1525.0))
-    _x = [0.0] * N_STATES
-    _x[6] = 2.0
-    for _ in range(20000):
-        _rhs(_x, _u, _m.c)
-    us_rhs = (time.perf_counter() - us_rhs_start) / 20000 * 1e6
-    print(f"rhs evaluation: {us_rhs:.1f} us")
+    print("Fossen REMUS 100, best of 7 blocks; wall clock / CPU time of this process")
+    print(f"rhs evaluation: {bench_rhs():.1f} / {bench_rhs(clock=time.process_time):.1f} us")
     for sub in (1, 4):
-        print(f"RK4 step (substeps={sub}, h=0.05 s): {bench(substeps=sub):.1f} us/step")
+        print(f"plant step, RK4 substeps={sub}: {bench(substeps=sub):.1f} / "
+              f"{bench(substeps=sub, clock=time.process_time):.1f} us/step")

@@ -97,8 +97,9 @@ def test_coriolis_matrices_skew_symmetric_and_munk_terms_zeroed():
 # the fast scalar right-hand side against a matrix-form reference written here
 
 
-def reference_rhs(x, u):
+def reference_rhs(x, u, model=MODEL):
     """Fossen's equations in matrix form, written independently of plant.fossen's scalar code."""
+    P = model.params
     eta, nu = x[:6], x[6:12]
     rud, stern, rpm = x[12:15]
     phi, theta, psi = eta[3:]
@@ -110,13 +111,14 @@ def reference_rhs(x, u):
     nu_r = nu - np.r_[v_c, 0, 0, 0]
     ur, vr, wr = nu_r[:3]
     U_r = np.linalg.norm(nu_r[:3])
-    rho, d = P.rho, MODEL.D_lin.copy()
+    rho, d = P.rho, model.D_lin.copy()
     d[:2] *= math.exp(-3.0 * U_r)
     Dm = np.diag(d)
-    C = coriolis_from_mass(MODEL.M_RB, nu_r) + added_mass_coriolis(MODEL.M_A, nu_r)
-    W = MODEL.W
-    g = np.array([0, 0, 0, 0.02 * W * math.cos(theta) * math.sin(phi), 0.02 * W * math.sin(theta),
-                  0])
+    C = coriolis_from_mass(model.M_RB, nu_r) + added_mass_coriolis(model.M_A, nu_r)
+    W, (xg, yg, zg) = model.W, (P.x_g, P.y_g, P.z_g)  # W = B, CB at the CO
+    cth, sth, cphi, sphi = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+    g = W * np.array([0, 0, 0, -yg * cth * cphi + zg * cth * sphi, zg * sth + xg * cth * cphi,
+                      -xg * cth * sphi - yg * sth])
     # propeller
     n = rpm / 60
     Dp = P.prop_diameter
@@ -149,7 +151,7 @@ def reference_rhs(x, u):
     tau[1] += k * np.sum(np.abs(s) * s) * dx
     tau[5] += k * np.sum(xm * np.abs(s) * s) * dx
     tau += np.asarray(u.tau_ext, float)
-    nu_r_dot = np.linalg.solve(MODEL.M, tau - C @ nu_r - Dm @ nu_r - g)
+    nu_r_dot = np.linalg.solve(model.M, tau - C @ nu_r - Dm @ nu_r - g)
     w = nu[3:]
     nu_dot = nu_r_dot + np.r_[-np.cross(w, v_c), 0, 0, 0]
     act = np.array([(u.rudder - rud) / 0.1, (u.stern_plane - stern) / 0.1,
@@ -157,7 +159,10 @@ def reference_rhs(x, u):
     return np.concatenate([R @ nu[:3], T @ w, nu_dot, act])
 
 
-def test_scalar_rhs_matches_matrix_reference():
+@pytest.mark.parametrize("model", [MODEL, build_model(P.replace(x_g=0.01, y_g=-0.005))],
+                         ids=["fossen", "cg_offset_xyz"])
+def test_scalar_rhs_matches_matrix_reference(model):
+    assert model.c[-1] == (model is MODEL)  # z-offset-only sparse M^-1, and the general path
     rng = np.random.default_rng(7)
     for _ in range(6):
         x = np.concatenate([
@@ -167,8 +172,8 @@ def test_scalar_rhs_matches_matrix_reference():
         u = PlantInputs(rudder=rng.uniform(-0.2, 0.2), stern_plane=rng.uniform(-0.2, 0.2),
                         propeller_rpm=rng.uniform(0, 1500), tau_ext=rng.normal(size=6),
                         current_ned=rng.normal(size=3) * 0.2)
-        ref = reference_rhs(x, u)
-        got = rhs(0.0, x, u, MODEL)
+        ref = reference_rhs(x, u, model)
+        got = rhs(0.0, x, u, model)
         np.testing.assert_allclose(got, ref, rtol=1e-7, atol=1e-9)
 
 
