@@ -142,6 +142,8 @@ class ChannelSignals:
     x_d_ddot: np.ndarray
     first_order: np.ndarray  # bool: s = e (surge speed) instead of s = de + Lambda e
     theta_d: float = 0.0
+    e_z: float = 0.0  # depth error z_d - z of the outer loop (auv_6dof)
+    theta_clipped: bool = False
 
 
 def resolve_channels(mode: str, channels: tuple[int, ...] | None) -> tuple[int, ...]:
@@ -160,13 +162,16 @@ def resolve_channels(mode: str, channels: tuple[int, ...] | None) -> tuple[int, 
 
 
 def channel_signals(mode: str, channels: tuple[int, ...], meas: Measurement, ref: Reference,
-                    depth_loop: DepthToPitch | None = None) -> ChannelSignals:
+                    depth_loop: DepthToPitch | None = None,
+                    filt: np.ndarray | None = None) -> ChannelSignals:
     """Errors of each controlled channel (the mode front end).
 
     Paper and custom modes: e = eta_d - eta, de = eta_d_dot - eta_dot on the
     channel entries. auv_6dof: surge e = u_d - u (first order, s = e);
     pitch e = theta_d - theta with theta_d from the depth outer loop;
     heading e = wrap(psi_d - psi) (psi_d from eta_d[5], e.g. LOS guidance).
+    ``filt`` is the controller state's filter vector; in auv_6dof filt[1] holds
+    the depth loop's integral of z_d - z.
     """
     idx = list(channels)
     if mode != "auv_6dof":
@@ -176,8 +181,9 @@ def channel_signals(mode: str, channels: tuple[int, ...], meas: Measurement, ref
             x_d=ref.eta_d[idx], x_d_dot=ref.eta_d_dot[idx], x_d_ddot=ref.eta_d_ddot[idx],
             first_order=np.zeros(n, dtype=bool))
     loop = depth_loop if depth_loop is not None else DepthToPitch()
-    theta_d, theta_d_dot = loop.pitch_command(ref.eta_d[2], ref.eta_d_dot[2], meas.eta[2],
-                                              meas.eta_dot[2])
+    z_int = 0.0 if filt is None else float(filt[1])
+    theta_d, theta_d_dot, clipped = loop.pitch_command(ref.eta_d[2], ref.eta_d_dot[2],
+                                                       meas.eta[2], meas.eta_dot[2], z_int)
     e = np.array([ref.u_d - meas.nu[0], theta_d - meas.eta[4],
                   wrap_angle(ref.eta_d[5] - meas.eta[5])])
     de = np.array([0.0, theta_d_dot - meas.eta_dot[4], ref.eta_d_dot[5] - meas.eta_dot[5]])
@@ -185,7 +191,16 @@ def channel_signals(mode: str, channels: tuple[int, ...], meas: Measurement, ref
         e=e, de=de, x_d=np.array([ref.u_d, theta_d, ref.eta_d[5]]),
         x_d_dot=np.array([0.0, theta_d_dot, ref.eta_d_dot[5]]),
         x_d_ddot=np.array([0.0, 0.0, ref.eta_d_ddot[5]]),
-        first_order=np.array([True, False, False]), theta_d=theta_d)
+        first_order=np.array([True, False, False]), theta_d=theta_d,
+        e_z=float(ref.eta_d[2] - meas.eta[2]), theta_clipped=clipped)
+
+
+def advance_filters(mode: str, filt: np.ndarray, sig: ChannelSignals, h: float) -> np.ndarray:
+    """Filter states over one step (ZOH): in auv_6dof the depth integral, held while clipped."""
+    out = filt.copy()
+    if mode == "auv_6dof" and not sig.theta_clipped:
+        out[1] += h * sig.e_z
+    return out
 
 
 def assemble_outputs(mode: str, channels: tuple[int, ...], tau_ch: np.ndarray, s_ch: np.ndarray,

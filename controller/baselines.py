@@ -25,6 +25,7 @@ from .api import (
     ControllerState,
     Measurement,
     Reference,
+    advance_filters,
     assemble_outputs,
     channel_signals,
     per_channel,
@@ -87,7 +88,8 @@ class Pid:
 
     def step(self, state: ControllerState, meas: Measurement, ref: Reference, t: float,
              h: float) -> tuple[ControllerState, ControllerOutputs]:
-        sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop)
+        sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop,
+                              state.filt)
         integral = self.Ki * state.z
         tau_raw = self.Kp * sig.e + integral + self.Kd * sig.de
         lo = hi = None
@@ -103,7 +105,8 @@ class Pid:
         # s reported with Lambda = Kp / Kd so the figures compare with the SMC laws
         lam = np.divide(self.Kp, self.Kd, out=np.zeros_like(self.Kp), where=self.Kd > 0)
         s = np.where(sig.first_order, sig.e, sig.de + lam * sig.e)
-        new = ControllerState(W=state.W.copy(), z=z, filt=state.filt.copy(), k=state.k + 1)
+        new = ControllerState(W=state.W.copy(), z=z,
+                              filt=advance_filters(self.mode, state.filt, sig, h), k=state.k + 1)
         return new, assemble_outputs(self.mode, self.channels, tau, s, integral, 0.0, meas, sig,
                                      self.alloc)
 

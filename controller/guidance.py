@@ -14,12 +14,12 @@ channel then damps on -r); the paper does not use LOS, so this is our choice.
 
 Depth -> pitch (our choice, the paper has no outer loop):
 
-    theta_d = clip(-atan((z_d - z) / Delta_z), -theta_max, theta_max)
+    theta_d = clip(-atan((z_d - z) / Delta_z) - k_i int(z_d - z), -theta_max, theta_max)
 
 z is down and positive pitch is nose up, so a vehicle above its set-point
 (z_d > z) gets a nose-down (negative) pitch command; its analytic rate
-theta_d_dot = -(dz_d - dz) / (Delta_z (1 + ((z_d - z)/Delta_z)^2)) (0 while
-clipped).
+theta_d_dot = -(dz_d - dz) / (Delta_z (1 + ((z_d - z)/Delta_z)^2)) - k_i (z_d - z)
+(0 while clipped).
 """
 
 from __future__ import annotations
@@ -44,25 +44,40 @@ def _check_positive(name: str, v: float) -> float:
 
 @dataclass(frozen=True)
 class DepthToPitch:
-    """Depth outer loop. Defaults: lookahead 4 m (about 3 hull lengths of 1.33 m,
-    Prestero 2001), pitch limit 0.35 rad (20 deg, our choice: well inside the
-    stern planes' authority at 1.5 m/s)."""
+    """Depth outer loop, line of sight in the vertical plane plus integral action:
+
+        theta_d = clip(-atan((z_d - z) / Delta_z) - k_i int(z_d - z) dt, +/-theta_max)
+
+    The integral is needed because a buoyant vehicle (REMUS: B - W = 7 N) holds
+    depth only flying nose down; without it the steady depth error is
+    Delta_z tan(theta_trim) (23 cm at the measured trim of -0.058 rad). The
+    integral's state lives in the controller state (``ControllerState.filt``)
+    and is held while theta_d is clipped (anti-windup). Defaults (our choices):
+    lookahead 4 m (about 3 hull lengths of 1.33 m, Prestero 2001), pitch limit
+    0.35 rad (20 deg, inside the stern planes' authority at 1.5 m/s), k_i = 0.02
+    rad/(m s) (critically damps z'' = (u/Delta) e' + u k_i e at u = 1.5 m/s)."""
 
     lookahead: float = 4.0  # m
     theta_max: float = 0.35  # rad
+    ki: float = 0.02  # rad/(m s)
 
     def __post_init__(self):
         _check_positive("DepthToPitch.lookahead", self.lookahead)
         _check_positive("DepthToPitch.theta_max", self.theta_max)
+        if not (np.isfinite(self.ki) and self.ki >= 0):
+            raise ValueError(f"DepthToPitch.ki must be >= 0, got {self.ki}")
 
-    def pitch_command(self, z_d: float, z_d_dot: float, z: float, z_dot: float):
-        """(theta_d, theta_d_dot) for depth set-point z_d (m, down positive)."""
-        r = (z_d - z) / self.lookahead
-        theta = -np.arctan(r)
+    def pitch_command(self, z_d: float, z_d_dot: float, z: float, z_dot: float,
+                      z_int: float = 0.0):
+        """(theta_d, theta_d_dot, clipped) for depth set-point z_d (m, down positive);
+        ``z_int`` is the integral of z_d - z so far (m s)."""
+        e = z_d - z
+        r = e / self.lookahead
+        theta = -np.arctan(r) - self.ki * z_int
         if abs(theta) >= self.theta_max:
-            return float(np.sign(theta) * self.theta_max), 0.0
-        theta_dot = -(z_d_dot - z_dot) / (self.lookahead * (1.0 + r * r))
-        return float(theta), float(theta_dot)
+            return float(np.sign(theta) * self.theta_max), 0.0, True
+        theta_dot = -(z_d_dot - z_dot) / (self.lookahead * (1.0 + r * r)) - self.ki * e
+        return float(theta), float(theta_dot), False
 
 
 def los_heading(alpha_p: float, y_e: float, lookahead: float) -> float:

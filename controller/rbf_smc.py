@@ -51,6 +51,7 @@ from .api import (
     ControllerState,
     Measurement,
     Reference,
+    advance_filters,
     assemble_outputs,
     channel_signals,
     per_channel,
@@ -215,7 +216,8 @@ class RbfSmc:
         """Outputs at t from W_k; advance the state to t + h. Does not mutate ``state``."""
         if not (np.isfinite(h) and h >= 0):
             raise ValueError(f"{self.name}.step: h must be finite and >= 0, got {h}")
-        sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop)
+        sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop,
+                              state.filt)
         s = self.sliding(sig)
         H = self.activations(sig)
         W = state.W
@@ -225,7 +227,8 @@ class RbfSmc:
         tau, sat = saturate(tau_raw, *self.bounds(meas))
         active = ~sat if self.freeze_when_saturated else np.ones_like(sat)
         W_new = self.advance_weights(W, H, s, h, active)
-        new = ControllerState(W=W_new, z=state.z.copy(), filt=state.filt.copy(), k=state.k + 1)
+        new = ControllerState(W=W_new, z=state.z.copy(),
+                              filt=advance_filters(self.mode, state.filt, sig, h), k=state.k + 1)
         out = assemble_outputs(self.mode, self.channels, tau, s, f_hat, np.linalg.norm(W),
                                meas, sig, self.alloc)
         return new, out
