@@ -35,3 +35,13 @@ def toy_ssp(toy_scenario, tmp_path_factory) -> Path:
     from scenarios.export import export_ssp
 
     return export_ssp(toy_scenario, tmp_path_factory.mktemp("toy_export") / "toy_loop.ssp")
+
+
+@pytest.fixture(scope="session")
+def real_fmu_dir(tmp_path_factory) -> Path:
+    """Every project FMU, built by the project's builder into a temp folder."""
+    from fmus.build import build_all
+
+    out = tmp_path_factory.mktemp("fmus")
+    build_all(out)
+    return out

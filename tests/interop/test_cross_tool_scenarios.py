@@ -1,0 +1,110 @@
+"""Cross-tool on the shipped scenarios with the real FMUs.
+
+The scenario is exported, then run by this project's master, by libcosim
+(from the exported ``OspSystemStructure.xml`` and from the ``.ssp``), by
+Ecos through ecospy, and by the ``ecos`` command line (a non-Python host,
+with the libpython preload). Same algorithm (Jacobi), same step: the
+trajectories agree to 1e-9 relative to each signal's scale (``atol = 1e-9
+max(1, max|y|)``: forces reach 1e2 N, where a few ulps are 1e-13), and the
+``ecos`` CSV to its printed precision (6 decimals).
+
+To stay in the test budget every scenario runs its first ``HORIZON`` s;
+any difference in algorithm, time grid or start-up would show from the
+first steps on.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import interop_hosts as hosts
+import numpy as np
+import pytest
+from test_cross_tool import CSV_TOL, TOL, _master, _names
+
+from scenarios.export import embedded_python_env, export_notes, export_ssp
+
+pytestmark = pytest.mark.interop
+
+ROOT = hosts.HERE.parents[2]
+HORIZON = 10.0  # s
+SCENARIOS = ["paper_diving"]
+
+
+@pytest.fixture(scope="module", params=SCENARIOS)
+def runs(request, real_fmu_dir, tmp_path_factory):
+    from scenarios.schema import load_scenario
+
+    name = request.param
+    sc = load_scenario(ROOT / "scenarios" / f"{name}.toml",
+                       overrides=[f"simulation.stop={HORIZON}"], fmu_dir=real_fmu_dir)
+    assert export_notes(sc) == [], export_notes(sc)
+    tmp = tmp_path_factory.mktemp(name)
+    ssp = export_ssp(sc, tmp / f"{name}.ssp")
+    folder = hosts.unzip(ssp, tmp / "unzipped")
+    sim, names = sc.simulation, _names(sc)
+    n = sim.n_steps
+    jobs = {
+        "libcosim-osp": lambda: hosts.run_libcosim(folder / "OspSystemStructure.xml", n, names,
+                                                   tmp, osp=True),
+        "libcosim-ssp": lambda: hosts.run_libcosim(ssp, n, names, tmp, osp=False),
+        "ecospy": lambda: hosts.run_ecospy(ssp, n, names, tmp, sim.step, sim.start),
+        "ecos-cli": lambda: hosts.run_ecos_cli(ssp, sim.step, sim.start, sim.stop, tmp / "cli",
+                                               embedded_python_env()),
+    }
+    # each host is a subprocess: two at a time (two cores) while our master runs here
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {k: pool.submit(f) for k, f in jobs.items()}
+        out = {"name": name, "scenario": sc, "names": names, "master": _master(sc)}
+        out.update({k: f.result() for k, f in futures.items()})
+    return out
+
+
+def _scale(y) -> float:
+    return max(1.0, float(np.max(np.abs(y))))
+
+
+@pytest.mark.parametrize("host", ["libcosim-osp", "libcosim-ssp", "ecospy"])
+def test_same_trajectories_as_our_master(runs, host):
+    ref, got = runs["master"], runs[host]
+    assert got["_status"] == 0, got["_stderr"]
+    n = runs["scenario"].simulation.n_steps
+    first = 1 if host.startswith("libcosim") else 0  # libcosimpy cannot give step 0
+    compared = 0
+    for name in runs["names"]:
+        if name not in ref:  # not recorded by the scenario's [outputs]
+            continue
+        assert got[name].shape == (n + 1,), name
+        err = float(np.max(np.abs(got[name][first:] - ref[name][first:])))
+        assert err <= TOL * _scale(ref[name]), (name, err)
+        compared += 1
+    assert compared >= 10
+    moving = [m for m in runs["names"] if m in ref and np.ptp(ref[m]) > 1e-3]
+    assert len(moving) >= 4  # a closed loop that does something
+
+
+def test_ecos_command_line_output(runs):
+    proc, csv_path = runs["ecos-cli"]
+    assert csv_path.exists(), f"status {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    got = hosts.read_ecos_csv(csv_path)
+    n = runs["scenario"].simulation.n_steps
+    assert np.array_equal(got["_iterations"], np.arange(n + 1))
+    ref = runs["master"]
+    compared = 0
+    for name in runs["names"]:
+        if name in ref:
+            err = float(np.max(np.abs(got[name] - ref[name])))
+            assert err <= CSV_TOL, (name, err)
+            compared += 1
+    assert compared >= 10
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the FMUs import scipy (plant/integrators.py imports scipy.integrate at module level); "
+    "scipy's _uarray extension corrupts the heap in Py_FinalizeEx, which pythonfmu 0.7.0 runs "
+    "when a C host unloads the FMU (same as PyO3 issue 1261, uarray PR 271). The results "
+    "file is complete (test above); the exit is SIGSEGV. Fix: import scipy lazily, inside the "
+    "function that needs it. The toy FMUs (numpy only) exit cleanly."))
+def test_ecos_command_line_exits_cleanly(runs):
+    proc, _ = runs["ecos-cli"]
+    assert proc.returncode == 0, f"status {proc.returncode}"
