@@ -613,22 +613,31 @@ def rhs(t: float, x: np.ndarray, u: PlantInputs | tuple, model: FossenRemus100Mo
     return np.array(_rhs(np.asarray(x, dtype=float).tolist(), u, model.c))
 
 
+def _axpy(x: list, k: list, a: float) -> list:
+    """x + a k for the 15 states, unrolled (three times faster than a comprehension)."""
+    (x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14) = x
+    (k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14) = k
+    return [x0 + a * k0, x1 + a * k1, x2 + a * k2, x3 + a * k3, x4 + a * k4, x5 + a * k5,
+            x6 + a * k6, x7 + a * k7, x8 + a * k8, x9 + a * k9, x10 + a * k10, x11 + a * k11,
+            x12 + a * k12, x13 + a * k13, x14 + a * k14]
+
+
 def rk4_advance(x: list, u: tuple, c: tuple, h: float, substeps: int) -> list:
     """Classical RK4 (the tableau of plant.integrators.rk4_step) on plain float lists.
 
     Same arithmetic as rk4_step(f, t, x, h, substeps) with f = rhs (a test
     checks agreement to rounding); written on lists because numpy's per-call
-    cost on 15-element arrays would triple the cost of a step.
+    cost on 15-element arrays would double the cost of a step.
     """
     dt = h / substeps
     half, sixth = 0.5 * dt, dt / 6.0
     for _ in range(substeps):
         k1 = _rhs(x, u, c)
-        k2 = _rhs([a + half * b for a, b in zip(x, k1, strict=True)], u, c)
-        k3 = _rhs([a + half * b for a, b in zip(x, k2, strict=True)], u, c)
-        k4 = _rhs([a + dt * b for a, b in zip(x, k3, strict=True)], u, c)
-        x = [a + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-             for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)]
+        k2 = _rhs(_axpy(x, k1, half), u, c)
+        k3 = _rhs(_axpy(x, k2, half), u, c)
+        k4 = _rhs(_axpy(x, k3, dt), u, c)
+        x = _axpy(x, [a + 2.0 * (b + d) + e for a, b, d, e in zip(k1, k2, k3, k4, strict=True)],
+                  sixth)
     return x
 
 
