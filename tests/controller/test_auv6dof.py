@@ -1,0 +1,81 @@
+"""The real-vehicle mode auv_6dof (surge, depth via pitch, heading) and the uniform interface."""
+
+import numpy as np
+import pytest
+
+from controller.allocation import AllocationParams
+from controller.api import ControllerOutputs, ControllerState, Measurement, Reference
+from controller.baselines import CONTROLLERS, make_controller
+from controller.closed_loop import simulate
+from controller.rbf_smc import AUV_6DOF
+from controller.reference import Constant
+from plant.params import load_parameter_set
+from plant.remus6dof import Remus6DOFPlant
+
+P = load_parameter_set()
+ALLOC = AllocationParams.from_params(P)
+CRUISE = np.array([1.5, 0, 0, 0, 0, 0.0])
+
+
+def test_signs_of_the_actuator_commands():
+    c = AUV_6DOF.replace(alloc=ALLOC)
+    meas = Measurement(np.zeros(6), np.r_[1.5, 0, 0, 0, 0, 0], CRUISE)
+    # deeper set-point: nose-down pitch command, positive stern plane (dive)
+    _, out = c.step(c.initial_state(), meas, Reference(np.r_[0, 0, 2.0, 0, 0, 0], u_d=1.5),
+                    0.0, 0.01)
+    assert out.theta_d < 0 and out.s[4] < 0 and out.tau[4] < 0 and out.stern_plane > 0
+    # heading to starboard (psi_d > psi): positive N, negative rudder (positive turns to port)
+    _, out = c.step(c.initial_state(), meas, Reference(np.r_[0, 0, 0, 0, 0, 0.3], u_d=1.5),
+                    0.0, 0.01)
+    assert out.s[5] > 0 and out.tau[5] > 0 and out.rudder < 0
+    # faster: more thrust; heading error wraps the short way round
+    _, slow = c.step(c.initial_state(), meas, Reference(np.zeros(6), u_d=1.5), 0.0, 0.01)
+    _, fast = c.step(c.initial_state(), meas, Reference(np.zeros(6), u_d=2.0), 0.0, 0.01)
+    assert fast.propeller_rpm > slow.propeller_rpm and fast.s[0] == pytest.approx(0.5)
+    m2 = Measurement(np.r_[0, 0, 0, 0, 0, 3.0], np.r_[1.5, 0, 0, 0, 0, 0], CRUISE)
+    _, out = c.step(c.initial_state(), m2, Reference(np.r_[0, 0, 0, 0, 0, -3.0], u_d=1.5),
+                    0.0, 0.01)
+    assert out.s[5] > 0  # -3 - 3 = -6 rad wraps to +0.28 rad
+
+
+def test_depth_heading_speed_step_on_prestero_6dof():
+    c = AUV_6DOF.replace(alloc=ALLOC)
+    ref = Constant(eta_d=(0, 0, 5.0, 0, 0, 0.5), u_d=1.5)
+    r = simulate(Remus6DOFPlant(P), c, ref, np.zeros(6), CRUISE, t_end=40.0, h=0.01)
+    assert abs(r["eta"][-1, 2] - 5.0) < 0.02  # integral action of the depth loop
+    assert abs(r["eta"][-1, 5] - 0.5) < 0.005
+    assert abs(r["nu"][-1, 0] - 1.5) < 0.005
+    assert np.all(np.abs(r["rudder"]) <= P.fin_limit)
+    assert np.all(np.abs(r["stern_plane"]) <= P.fin_limit)
+    assert r["W_norm"].max() < 10.0
+    # a buoyant REMUS holds depth flying nose down
+    assert r["eta"][-1, 4] < -0.03
+
+
+@pytest.mark.parametrize("mode", ["paper_steering", "paper_diving", "auv_6dof"])
+@pytest.mark.parametrize("kind", CONTROLLERS)
+def test_every_controller_has_the_same_interface(kind, mode):
+    if kind == "computed_torque" and mode == "auv_6dof":
+        with pytest.raises(ValueError, match="not auv_6dof"):
+            make_controller(kind, mode)
+        return
+    c = make_controller(kind, mode)
+    st = c.initial_state()
+    meas = Measurement(np.r_[0.1, 0.2, 0.3, 0, 0.05, 0.1], np.r_[1.4, 0.1, 0.1, 0, 0.01, 0.02],
+                       np.r_[1.4, 0.1, 0.1, 0, 0.01, 0.02])
+    ref = Reference(np.r_[1.0, 0.0, 1.0, 0, 0, 0.2], np.r_[0.1, 0.2, 0, 0, 0, 0], u_d=1.5)
+    new, out = c.step(st, meas, ref, 0.0, 0.01)
+    assert isinstance(new, ControllerState) and isinstance(out, ControllerOutputs)
+    assert new.k == st.k + 1
+    for v in (out.tau, out.s, out.f_hat):
+        assert v.shape == (6,) and np.all(np.isfinite(v))
+    unused = [i for i in range(6) if i not in c.channels]
+    assert np.all(out.tau[unused] == 0) and np.all(out.s[unused] == 0)
+    if mode == "auv_6dof":
+        assert out.propeller_rpm > 0
+    else:
+        assert out.rudder == out.stern_plane == out.propeller_rpm == 0.0
+    again = ControllerState.restore(new.save())
+    np.testing.assert_array_equal(again.W, new.W)
+    np.testing.assert_array_equal(again.z, new.z)
+    np.testing.assert_array_equal(again.filt, new.filt)
