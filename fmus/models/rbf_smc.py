@@ -109,7 +109,12 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
             kw["centres"] = paper_centres(np.linspace(-span, span, n))
         else:
             kw["centres"] = paper_centres(np.zeros(1))
-        kw["widths"] = base.widths if v["widths"] == PRESET else v["widths"]
+        if v["widths"] != PRESET:
+            kw["widths"] = v["widths"]
+        elif n == base.n_nodes:
+            kw["widths"] = base.widths
+        else:  # the presets use one width for every node
+            kw["widths"] = float(np.atleast_1d(base.widths)[0])
         kw["robust"] = base.robust if v["robust"] == "preset" else v["robust"]
         kw["phi"] = base.phi if v["phi"] == PRESET else v["phi"]
         kw["leakage"] = base.leakage if v["leakage"] == "preset" else v["leakage"]

@@ -27,8 +27,8 @@ def make(fmu_paths):
     """make(model, **start_values) -> an initialised Instance, freed after the test."""
     made = []
 
-    def _make(model, name="inst", initialize=True, start_time=0.0, **start_values):
-        inst = Instance(fmu_paths[model], name=name, start_values=start_values,
+    def _make(fmu, /, instance="inst", initialize=True, start_time=0.0, **start_values):
+        inst = Instance(fmu_paths[fmu], name=instance, start_values=start_values,
                         start_time=start_time, initialize=initialize)
         made.append(inst)
         return inst

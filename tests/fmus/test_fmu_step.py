@@ -1,0 +1,208 @@
+"""One doStep of each FMU equals the pure library step to 1e-12 (issue 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.api import Measurement
+from controller.api import Reference as Ref
+from controller.baselines import Pid
+from controller.rbf_smc import preset
+from controller.reference import make_reference
+from plant.fossen import FossenRemus100Params, FossenRemus100Plant
+from plant.interface import PlantInputs
+from plant.paper_models import PaperDivingPlant, PaperSteeringPlant
+from plant.params import load_parameter_set
+from plant.remus6dof import Remus6DOFPlant
+
+pytestmark = pytest.mark.fmu
+H = 0.05
+TOL = {"rtol": 1e-12, "atol": 1e-12}
+
+ETA0 = np.array([1.0, -2.0, 3.0, 0.02, 0.05, 0.3])
+NU0 = np.array([1.4, 0.05, 0.02, 0.01, 0.03, -0.02])
+TAU = np.array([5.0, -3.0, 8.0, 0.1, -0.5, 0.7])
+CURRENT = np.array([0.2, -0.1, 0.01])
+
+
+def plant_inputs() -> PlantInputs:
+    return PlantInputs(rudder=0.05, stern_plane=-0.03, propeller_rpm=1200.0,
+                       tau_ext=TAU.copy(), current_ned=CURRENT.copy())
+
+
+FMU_INPUTS = {"rudder": 0.05, "stern_plane": -0.03, "propeller_rpm": 1200.0,
+              "tau_ext": TAU, "current_ned": CURRENT}
+
+
+def assert_plant_outputs(inst, y):
+    np.testing.assert_allclose(inst.get("eta"), y.eta, **TOL)
+    np.testing.assert_allclose(inst.get("nu"), y.nu, **TOL)
+    np.testing.assert_allclose(inst.get("eta_dot"), y.eta_dot, **TOL)
+    np.testing.assert_allclose([inst.get("depth"), inst.get("speed"), inst.get("rudder_actual"),
+                                inst.get("stern_plane_actual"), inst.get("propeller_rpm_actual")],
+                               [y.depth, y.speed, y.rudder_actual, y.stern_plane_actual,
+                                y.propeller_rpm_actual], **TOL)
+
+
+@pytest.mark.parametrize("model, lib", [
+    ("6dof", lambda p, n: Remus6DOFPlant(p, substeps=n)),
+    ("paper_diving", lambda p, n: PaperDivingPlant(p, u_nominal=1.5, substeps=n)),
+    ("paper_steering", lambda p, n: PaperSteeringPlant(p, substeps=n)),
+])
+def test_remus_plant_step_equals_library(make, model, lib):
+    eta0 = ETA0.copy()
+    inst = make("RemusPlant", model=model, eta0=eta0, nu0=NU0, substeps=3, **FMU_INPUTS)
+    plant = lib(load_parameter_set(), 3)
+    x0 = plant.initial_state(eta0, NU0)
+    assert_plant_outputs(inst, plant.outputs(x0, plant_inputs()))
+    inst.step(H)
+    x1 = plant.step(x0, plant_inputs(), 0.0, H)
+    assert_plant_outputs(inst, plant.outputs(x1, plant_inputs()))
+    inst.step(H)
+    x2 = plant.step(x1, plant_inputs(), H, H)
+    assert_plant_outputs(inst, plant.outputs(x2, plant_inputs()))
+    assert np.max(np.abs(x2[:12] - x0[:12])) > 1e-3  # the vehicle did move
+
+
+def test_remus_plant_parameter_set_and_coefficient_override(make):
+    inst = make("RemusPlant", model="6dof", parameter_set="prestero2001_printed", m=40.0,
+                M_qdot=-5.5, eta0=ETA0, nu0=NU0, **FMU_INPUTS)
+    params = load_parameter_set("prestero2001_printed").replace(m=40.0, M_qdot=-5.5)
+    plant = Remus6DOFPlant(params)
+    x1 = plant.step(plant.initial_state(ETA0, NU0), plant_inputs(), 0.0, H)
+    inst.step(H)
+    assert_plant_outputs(inst, plant.outputs(x1, plant_inputs()))
+    default = Remus6DOFPlant(load_parameter_set())
+    x1d = default.step(default.initial_state(ETA0, NU0), plant_inputs(), 0.0, H)
+    assert np.max(np.abs(x1d[6:12] - x1[6:12])) > 1e-6  # the overrides changed something
+
+
+def test_fossen_plant_step_equals_library(make):
+    inst = make("RemusFossenPlant", eta0=ETA0, nu0=NU0, substeps=2, T_yaw=2.0, **FMU_INPUTS)
+    plant = FossenRemus100Plant(FossenRemus100Params().replace(T_yaw=2.0), substeps=2)
+    x = plant.initial_state(ETA0, NU0)
+    for k in range(3):
+        x = plant.step(x, plant_inputs(), k * H, H)
+        inst.step(H)
+    assert_plant_outputs(inst, plant.outputs(x, plant_inputs()))
+
+
+# ------------------------------------------------------------------ controllers
+MEAS = {"eta": ETA0, "eta_dot": NU0 * 0.9, "nu": NU0}
+REF = {"eta_d": ETA0 + np.array([0.5, -0.3, 0.2, 0.0, 0.01, 0.1]),
+       "eta_d_dot": np.array([0.1, 0.2, -0.1, 0.0, 0.0, 0.02]),
+       "eta_d_ddot": np.array([0.01, -0.02, 0.0, 0.0, 0.0, 0.0]), "u_d": 1.5}
+
+
+def lib_inputs():
+    return (Measurement(eta=ETA0, eta_dot=NU0 * 0.9, nu=NU0),
+            Ref(eta_d=REF["eta_d"], eta_d_dot=REF["eta_d_dot"], eta_d_ddot=REF["eta_d_ddot"],
+                u_d=1.5))
+
+
+def assert_controller_outputs(inst, out):
+    np.testing.assert_allclose(inst.get("tau"), out.tau, **TOL)
+    np.testing.assert_allclose(inst.get("s"), out.s, **TOL)
+    np.testing.assert_allclose(inst.get("f_hat"), out.f_hat, **TOL)
+    np.testing.assert_allclose([inst.get("rudder"), inst.get("stern_plane"),
+                                inst.get("propeller_rpm"), inst.get("W_norm"),
+                                inst.get("theta_d")],
+                               [out.rudder, out.stern_plane, out.propeller_rpm, out.W_norm,
+                                out.theta_d], **TOL)
+
+
+@pytest.mark.parametrize("mode", ["paper_steering", "paper_diving", "auv_6dof"])
+def test_rbf_smc_steps_equal_library(make, mode):
+    inst = make("RbfSmcController", mode=mode, **MEAS, **REF)
+    ctrl = preset(mode)
+    state = ctrl.initial_state()
+    meas, ref = lib_inputs()
+    for k in range(3):
+        state, out = ctrl.step(state, meas, ref, k * H, H)
+        inst.step(H)
+        assert_controller_outputs(inst, out)
+    assert inst.get("W_norm") > 0  # the weights adapted: the state is carried
+
+
+def test_rbf_smc_overrides_reach_the_law(make):
+    inst = make("RbfSmcController", mode="paper_steering", Gamma=[100.0, -1, -1, -1, -1, -1],
+                Kv=[-1, 50.0, -1, -1, -1, -1], robust="tanh", phi=0.1, n_nodes=9,
+                centre_span=0.2, tau_max=[10.0, 0, 0, 0, 0, 0], **MEAS, **REF)
+    from controller.rbf import paper_centres
+
+    ctrl = preset("paper_steering", Gamma=np.array([100.0, 15.0]), Kv=np.array([100.0, 50.0]),
+                  robust="tanh", phi=0.1, centres=paper_centres(np.linspace(-0.2, 0.2, 9)),
+                  widths=1.0, W0=0.0,
+                  tau_max=np.array([10.0, np.finfo(float).max]))
+    state = ctrl.initial_state()
+    meas, ref = lib_inputs()
+    for k in range(2):
+        state, out = ctrl.step(state, meas, ref, k * H, H)
+        inst.step(H)
+        assert_controller_outputs(inst, out)
+    assert abs(inst.get("tau")[0]) == pytest.approx(10.0)  # the limit is active
+
+
+@pytest.mark.parametrize("mode", ["paper_steering", "paper_diving", "auv_6dof"])
+def test_pid_steps_equal_library(make, mode):
+    inst = make("PidController", mode=mode, Kp=[150.0] * 6, **MEAS, **REF)
+    ctrl = Pid(mode=mode, Kp=150.0)
+    state = ctrl.initial_state()
+    meas, ref = lib_inputs()
+    for k in range(3):
+        state, out = ctrl.step(state, meas, ref, k * H, H)
+        inst.step(H)
+        assert_controller_outputs(inst, out)
+
+
+def test_controllers_have_identical_io_ports(fmu_paths):
+    from fmpy import read_model_description
+
+    def io(model):
+        md = read_model_description(str(fmu_paths[model]))
+        return [(v.name, v.causality, v.unit) for v in md.modelVariables
+                if v.causality in ("input", "output")]
+
+    assert io("RbfSmcController") == io("PidController")
+    assert io("RemusPlant") == io("RemusFossenPlant")
+
+
+# ------------------------------------------------------------------ reference
+@pytest.mark.parametrize("trajectory, fmu_params, lib_params", [
+    ("circle", {}, {}),
+    ("circle", {"omega": 0.3, "radius": 5.0, "centre": [2.0, -1.0], "phase": 0.4},
+     {"omega": 0.3, "radius": 5.0, "centre": (2.0, -1.0), "phase": 0.4}),
+    ("helix", {"climb_rate": 0.1, "z_d": 2.0}, {"climb_rate": 0.1, "z0": 2.0}),
+    ("constant", {"const_eta_d": [0, 0, 5.0, 0, 0.1, 0]},
+     {"eta_d": (0, 0, 5.0, 0, 0.1, 0)}),
+    ("step", {"step_count": 2, "step_time": [0.0, 0.02, 30, 40], "rise_time": 0.1,
+              "step2_eta_d": [1, 2, 3, 0, 0, 0.5]},
+     {"times": (0.0, 0.02), "values": ((0,) * 6, (1, 2, 3, 0, 0, 0.5)), "rise_time": 0.1}),
+    ("waypoints", {"wp_count": 3, "wp_x": [0, 10, 10, 0, 0, 0, 0, 0],
+                   "wp_y": [0, 0, 10, 0, 0, 0, 0, 0], "wp_speed": 2.0},
+     {"points": ((0, 0, 0), (10, 0, 0), (10, 10, 0)), "speed": 2.0}),
+])
+def test_reference_equals_library(make, trajectory, fmu_params, lib_params):
+    inst = make("Reference", trajectory=trajectory, **fmu_params)
+    traj = make_reference(trajectory, **lib_params)
+    for k in range(3):
+        r = traj.evaluate(k * H)
+        np.testing.assert_allclose(inst.get("eta_d"), r.eta_d, **TOL)
+        np.testing.assert_allclose(inst.get("eta_d_dot"), r.eta_d_dot, **TOL)
+        np.testing.assert_allclose(inst.get("eta_d_ddot"), r.eta_d_ddot, **TOL)
+        assert inst.get("u_d") == pytest.approx(r.u_d, rel=1e-12, abs=1e-12)
+        inst.step(H)
+
+
+def test_reference_los_uses_the_measured_position(make):
+    from controller.guidance import CircleLos
+
+    inst = make("Reference", trajectory="los_circle", radius=8.0, lookahead=3.0, z_d=4.0)
+    eta = np.array([3.0, 4.0, 1.0, 0, 0, 0])
+    inst.step(H, {"eta": eta})
+    traj = make_reference("los_circle", los=CircleLos(centre=(1.0, 0.0), radius=8.0,
+                                                      lookahead=3.0), z_d=4.0, u_d=1.5)
+    r = traj.evaluate(H, eta)
+    np.testing.assert_allclose(inst.get("eta_d"), r.eta_d, **TOL)
+    assert inst.get("eta_d")[5] != 0.0 and inst.get("eta_d")[2] == 4.0
