@@ -8,8 +8,8 @@ right-hand side ``rhs(t, x, u, model) -> x_dot`` and RK4 integration from
 ``plant.integrators``. Facts and their sources are on the fields of
 ``FossenRemus100Params``.
 
-Equations of motion (Fossen 2021, eq. 10.1 with a constant irrotational
-current, Property 8.1), body origin CO at the centre of buoyancy:
+Equations of motion (Fossen 2021, the 6-DOF model in relative velocity for a
+constant irrotational current), body origin CO at the centre of buoyancy:
 
     eta_dot  = J(eta) nu
     M nu_r_dot + C_RB(nu_r) nu_r + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta)
@@ -22,11 +22,11 @@ input ``current_ned`` is held over a communication step).
 - M = M_RB + M_A. M_RB: a prolate spheroid of seawater (a = L/2, b = D/2),
   ``m = 4/3 pi rho a b^2``, ``I_x = 2/5 m b^2``, ``I_y = I_z = 1/5 m
   (a^2 + b^2)`` at the CG, moved to the CO with ``H(r_bg)^T M_CG H(r_bg)``
-  (Fossen eq. 3.42). M_A: diagonal, surge, sway, heave and pitch, yaw from
-  Lamb's k-factors (Fossen eq. 8.xx, Lamb 1932), roll ``0.3 I_x``.
-- C_RB(nu_r) nu_r: Newton-Euler at the CO with the CG offset (Fossen eq.
-  3.56); by Property 8.1 this equals ``M_RB nu_dot + C_RB(nu) nu`` minus
-  ``M_RB nu_r_dot``. C_A(nu_r): Fossen eq. 6.43 with the Munk moment terms
+  (Fossen 2021, ch. 3). M_A: diagonal, surge, sway, heave and pitch, yaw from
+  Lamb's k-factors (Lamb 1932, as in Fossen 2021 section 8.4.2), roll ``0.3 I_x``.
+- C_RB(nu_r) nu_r: Newton-Euler at the CO with the CG offset (Fossen 2021,
+  ch. 3); for an irrotational constant current this equals ``M_RB nu_dot + C_RB(nu) nu`` minus
+  ``M_RB nu_r_dot``. C_A(nu_r): Fossen's C_A from M_A (ch. 6) with the Munk moment terms
   (C_A[4,0], C_A[4,2], C_A[5,0], C_A[5,1] and their transposes) set to zero,
   as in Fossen's remus100: the model then is open-loop stable.
 - D: linear damping, ``D_11 = M_11/T_surge exp(-3 U_r)``, ``D_22 = M_22/
@@ -40,7 +40,7 @@ input ``current_ned`` is held over a communication step).
   (1 + sqrt(1 + (AR/2)^2))``, ``CD = CD_0 + CL^2/(pi e AR)``, ``CD_0 = Cd pi
   b^2 / S``, ``alpha = atan2(w_r, u_r)``, forces rotated from flow to body
   axes. Acts at the CO (no moment).
-- tau_crossflow: strip theory in the horizontal plane (Fossen eq. 6.xx),
+- tau_crossflow: strip theory in the horizontal plane (Fossen 2021, ch. 6),
   ``Y = -1/2 rho D Cd_2D int |v_r + x r| (v_r + x r) dx`` and ``N`` with an
   extra ``x``, over ``x in [-L/2, L/2]``, with Hoerner's 2-D coefficient.
   Integrated exactly here (Fossen's code sums 21 rectangles of L/20, which
@@ -199,7 +199,7 @@ class FossenRemus100Params:
 
 
 def smtrx(a) -> np.ndarray:
-    """Skew-symmetric S(a) with S(a) b = a x b (Fossen eq. 2.10)."""
+    """Skew-symmetric S(a) with S(a) b = a x b (Fossen 2021, ch. 2)."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
@@ -226,7 +226,7 @@ def lamb_k_factors(a: float, b: float) -> tuple[float, float, float]:
 
 
 def coriolis_from_mass(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """C(nu) of a 6x6 mass matrix, the velocity-dependent parametrisation (Fossen eq. 3.63, 6.43).
+    """C(nu) of a 6x6 mass matrix, Fossen's velocity-dependent parametrisation (ch. 3 and 6).
 
     C = [[0, -S(M11 nu1 + M12 nu2)], [-S(M11 nu1 + M12 nu2), -S(M21 nu1 + M22 nu2)]],
     skew-symmetric for any nu. For tests and documentation; the right-hand side
@@ -248,7 +248,7 @@ MUNK_ENTRIES = ((4, 0), (0, 4), (4, 2), (2, 4), (5, 0), (0, 5), (5, 1), (1, 5))
 
 
 def added_mass_coriolis(M_A: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
-    """C_A(nu_r) of Fossen's remus100: eq. 6.43 with the Munk moment terms set to zero."""
+    """C_A(nu_r) of Fossen's remus100: C(M_A, nu_r) with the Munk moment terms set to zero."""
     C = coriolis_from_mass(M_A, nu_r)
     for i, j in MUNK_ENTRIES:
         C[i, j] = 0.0
@@ -293,7 +293,7 @@ def build_model(params: FossenRemus100Params | None = None) -> FossenRemus100Mod
     r_g = np.array([p.x_g, p.y_g, p.z_g])
     H = np.eye(6)
     H[:3, 3:] = smtrx(r_g).T
-    M_RB = H.T @ np.diag([m, m, m, *I_cg]) @ H  # Fossen eq. 3.42
+    M_RB = H.T @ np.diag([m, m, m, *I_cg]) @ H  # CG -> CO (Fossen 2021, ch. 3)
     k1, k2, kp = lamb_k_factors(a, b)
     M_A = np.diag([m * k1, m * k2, m * k2, p.roll_added_inertia_ratio * I_x, kp * I_y, kp * I_y])
     M = M_RB + M_A
@@ -356,7 +356,7 @@ def propeller_thrust_torque(model: FossenRemus100Model, rpm: float,
 
     K_T(J) = KT_0 + (KT_max - KT_0)/J_max J with J = V_a/(n D_p), V_a = 0.944 U_r, so
     T = rho D_p^4 K_T n^2 = rho D_p^4 (KT_0 n^2 + KT_J (V_a/D_p) n) for n >= 0 (rev/s);
-    likewise Q with D_p^5 and K_Q (Fossen 2021 section 9.x; remus100).
+    likewise Q with D_p^5 and K_Q (Fossen 2021, propeller models; remus100).
     """
     c = model.c
     thrust_k, torque_k, KT_0, KT_J, KQ_0, KQ_J, ja_k = c[_I_PROP:_I_PROP + 7]
@@ -474,7 +474,7 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
     if abs(cth) < 1e-9:
         raise FloatingPointError(f"Fossen REMUS 100: pitch theta = {theta!r} rad is at the Euler "
                                  "singularity (+/-90 deg); J(eta) is undefined")
-    # R(Theta) = Rz(psi) Ry(theta) Rx(phi) (Fossen eq. 2.18)
+    # R(Theta) = Rz(psi) Ry(theta) Rx(phi) (Fossen 2021, ch. 2)
     R11, R12, R13 = cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth
     R21, R22, R23 = spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi
     R31, R32, R33 = -sth, cth * sphi, cth * cphi
@@ -564,7 +564,7 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
     Mm -= D55 * q
     N -= D66 * r
 
-    # restoring g(eta) (Fossen eq. 4.6)
+    # restoring g(eta) of W at r_g and B at r_b (Fossen 2021, ch. 4)
     X -= WmB * sth
     Y += WmB * cth * sphi
     Z += WmB * cth * cphi
@@ -730,7 +730,7 @@ class FossenRemus100Plant:
 
 
 def rotation_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R(Theta) = Rz(psi) Ry(theta) Rx(phi), body to NED (Fossen eq. 2.18)."""
+    """R(Theta) = Rz(psi) Ry(theta) Rx(phi), body to NED (ZYX Euler angles)."""
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)

@@ -424,3 +424,15 @@ def test_bad_inputs_and_configuration_are_clear_errors():
 def test_every_parameter_names_unit_and_source():
     for f in dataclasses.fields(FossenRemus100Params):
         assert f.metadata["unit"] and len(f.metadata["source"]) > 10, f.name
+
+
+def test_rigid_body_terms_in_relative_velocity_are_exact_for_a_constant_current():
+    """M_RB nu_dot + C_RB(nu) nu = M_RB nu_r_dot + C_RB(nu_r) nu_r when nu_c_dot = [-w x v_c, 0]."""
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        nu, nu_r_dot, v_c = rng.normal(size=6), rng.normal(size=6), rng.normal(size=3)
+        nu_r = nu - np.r_[v_c, 0, 0, 0]
+        nu_dot = nu_r_dot + np.r_[-np.cross(nu[3:], v_c), 0, 0, 0]
+        lhs = MODEL.M_RB @ nu_dot + coriolis_from_mass(MODEL.M_RB, nu) @ nu
+        rhs_ = MODEL.M_RB @ nu_r_dot + coriolis_from_mass(MODEL.M_RB, nu_r) @ nu_r
+        np.testing.assert_allclose(lhs, rhs_, rtol=1e-12, atol=1e-12)
