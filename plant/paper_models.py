@@ -90,6 +90,28 @@ class DivingModel:
     def nu_current(self, eta: np.ndarray, current_ned: np.ndarray) -> np.ndarray:
         return np.array([current_ned[2] * math.cos(eta[1]), 0.0])
 
+    def make_fast_rhs(self):
+        """Scalar version of ``reduced_rhs`` for this model: f(x4, tau2, current3) -> list."""
+        p, u = self.params, self.u_nominal
+        (a11, a12), (a21, a22) = np.linalg.inv(self.M()).tolist()
+        c11, c12 = -p.Z_uw * u, -(p.m + p.Z_uq) * u
+        c21, c22 = -p.M_uw * u, -p.M_uq * u
+        Zww, Zqq, Mww, Mqq = p.Z_wabsw, p.Z_qabsq, p.M_wabsw, p.M_qabsq
+        BW = p.B - p.W
+        gs, gc = p.B * p.z_b - p.W * p.z_g, p.B * p.x_b - p.W * p.x_g
+        cos, sin = math.cos, math.sin
+
+        def f(x, tau, cur):
+            ct, st = cos(x[1]), sin(x[1])
+            w, q = x[2], x[3]
+            wr = w - cur[2] * ct
+            aw, aq = abs(wr), abs(q)
+            F1 = tau[0] - c11 * wr - c12 * q + Zww * aw * wr + Zqq * aq * q - ct * BW
+            F2 = tau[1] - c21 * wr - c22 * q + Mww * aw * wr + Mqq * aq * q + st * gs + ct * gc
+            return [ct * w, q, a11 * F1 + a12 * F2, a21 * F1 + a22 * F2]
+
+        return f
+
 
 @dataclass(frozen=True)
 class SteeringModel:
@@ -116,6 +138,21 @@ class SteeringModel:
 
     def nu_current(self, eta: np.ndarray, current_ned: np.ndarray) -> np.ndarray:
         return np.array([current_ned[0], current_ned[1]])
+
+    def make_fast_rhs(self):
+        """Scalar version of ``reduced_rhs`` for this model: f(x4, tau2, current3) -> list."""
+        p = self.params
+        m1, m2 = 1.0 / (p.m - p.X_udot), 1.0 / (p.m - p.Y_vdot)
+        Xuu, Yvv, Yuv = p.X_uabsu, p.Y_vabsv, p.Y_uv
+
+        def f(x, tau, cur):
+            u, v = x[2], x[3]
+            ur, vr = u - cur[0], v - cur[1]
+            F1 = tau[0] + Xuu * abs(ur) * ur
+            F2 = tau[1] + Yuv * ur * vr + Yvv * abs(vr) * vr
+            return [u, v, m1 * F1, m2 * F2]
+
+        return f
 
 
 def reduced_rhs(model: DivingModel | SteeringModel, t: float, x: np.ndarray, tau: np.ndarray,
@@ -151,6 +188,7 @@ class _PaperPlant:
                              f"got {substeps!r}")
         self.model = model
         self.substeps = int(substeps)
+        self._f = model.make_fast_rhs()
 
     @property
     def params(self) -> RemusParams:
@@ -181,6 +219,32 @@ class _PaperPlant:
         return xdot
 
     def step(self, x: np.ndarray, inputs: PlantInputs, t: float, h: float) -> np.ndarray:
+        """RK4 (``substeps`` per h) on the reduced states with the scalar fast path."""
+        i, j = self._idx
+        tau = np.asarray(inputs.tau_ext, dtype=float)
+        tau2 = (float(tau[i]), float(tau[j]))
+        cur = np.asarray(inputs.current_ned, dtype=float).tolist()
+        out = np.array(x, dtype=float)
+        xr = [out[i], out[j], out[6 + i], out[6 + j]]
+        xr = [float(a) for a in xr]
+        f = self._f
+        dt = h / self.substeps
+        hdt, sixth = 0.5 * dt, dt / 6.0
+        for _ in range(self.substeps):
+            k1 = f(xr, tau2, cur)
+            k2 = f([a + hdt * b for a, b in zip(xr, k1, strict=True)], tau2, cur)
+            k3 = f([a + hdt * b for a, b in zip(xr, k2, strict=True)], tau2, cur)
+            k4 = f([a + dt * b for a, b in zip(xr, k3, strict=True)], tau2, cur)
+            xr = [a + sixth * (b1 + b4 + 2.0 * (b2 + b3))
+                  for a, b1, b2, b3, b4 in zip(xr, k1, k2, k3, k4, strict=True)]
+        if not math.isfinite(sum(xr)):
+            raise FloatingPointError(f"{type(self).__name__}.step: state became non-finite: {xr}")
+        out[i], out[j], out[6 + i], out[6 + j] = xr
+        return out
+
+    def step_reference(self, x: np.ndarray, inputs: PlantInputs, t: float,
+                       h: float) -> np.ndarray:
+        """``step`` through the matrix form (reduced_rhs and plant.integrators.rk4_step)."""
         return rk4_step(lambda tt, xx: self.rhs(tt, xx, inputs), t, x, h, self.substeps)
 
     def outputs(self, x: np.ndarray, inputs: PlantInputs) -> PlantOutputs:

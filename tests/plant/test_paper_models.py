@@ -135,3 +135,17 @@ def test_bad_construction():
         PaperDivingPlant(P, u_nominal=float("nan"))
     with pytest.raises(ValueError, match="eta0 and nu0 must have 6"):
         PaperSteeringPlant(P).initial_state(np.zeros(4), np.zeros(6))
+
+
+@pytest.mark.parametrize("cls", [PaperDivingPlant, PaperSteeringPlant])
+def test_fast_step_equals_matrix_step(cls):
+    rng = np.random.default_rng(9)
+    for params in (P, P.replace(x_g=0.01, x_b=-0.02, z_b=0.005)):
+        plant = cls(params, substeps=3)
+        for _ in range(10):
+            x = plant.initial_state(rng.normal(size=6) * 0.5, rng.normal(size=6) * 0.5)
+            inp = PlantInputs(tau_ext=rng.normal(size=6) * 10.0,
+                              current_ned=rng.normal(size=3) * 0.3)
+            a = plant.step(x, inp, 0.0, 0.05)
+            b = plant.step_reference(x, inp, 0.0, 0.05)
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
