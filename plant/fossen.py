@@ -646,15 +646,17 @@ def rk4_advance(x: list, u: tuple, c: tuple, h: float, substeps: int) -> list:
 
 
 N_STATES = 15
-MAX_SUBSTEP = 0.25  # s; RK4 on the 0.1 s fin lag is unstable beyond 0.278 s
+# RK4 is stable on x_dot = -x/T for h < 2.785 T; keep a margin on the fastest lag
+LAG_SUBSTEP_RATIO = 2.5
 
 
 class FossenRemus100Plant:
     """Fossen's REMUS 100 behind plant.interface.Plant, in the project's sign convention.
 
-    ``substeps`` RK4 steps of h/substeps per communication step h
-    (plant.integrators.rk4_step); the inputs are held over the step. The
-    substep must not exceed 0.25 s (the 0.1 s fin lag). State:
+    ``substeps`` RK4 steps of h/substeps per communication step h (the
+    tableau of plant.integrators.rk4_step); the inputs are held over the step.
+    The substep must not exceed ``max_substep`` = 2.5 times the fastest
+    actuator lag (0.25 s with Fossen's 0.1 s fin lag). State:
     ``[eta(6), nu(6), rudder, stern_plane, propeller_rpm]``, actuator states in
     the project's convention (rad, rad, rpm).
     """
@@ -668,6 +670,8 @@ class FossenRemus100Plant:
         self.params = params if params is not None else FossenRemus100Params()
         self.model = build_model(self.params)
         self.substeps = int(substeps)
+        lag = min(self.params.fin_time_constant, self.params.prop_time_constant)
+        self.max_substep = LAG_SUBSTEP_RATIO * lag  # 0.25 s with Fossen's 0.1 s fin lag
 
     def initial_state(self, eta0: np.ndarray, nu0: np.ndarray) -> np.ndarray:
         """[eta0, nu0, 0, 0, 0]: fins centred, propeller at rest."""
@@ -697,11 +701,12 @@ class FossenRemus100Plant:
         x = self._check_state(x)
         if not (math.isfinite(h) and h >= 0.0):
             raise ValueError(f"FossenRemus100Plant.step: h must be finite and >= 0, got {h!r}")
-        if h / self.substeps > MAX_SUBSTEP:
+        if h / self.substeps > self.max_substep:
             raise ValueError(
                 f"FossenRemus100Plant.step: substep h/substeps = {h / self.substeps:.4g} s "
-                f"exceeds {MAX_SUBSTEP} s (RK4 would be unstable on the 0.1 s fin lag); "
-                f"raise substeps to at least {math.ceil(h / MAX_SUBSTEP)}")
+                f"exceeds {self.max_substep:.4g} s (RK4 would be unstable on the "
+                f"{self.max_substep / LAG_SUBSTEP_RATIO:.4g} s actuator lag); "
+                f"raise substeps to at least {math.ceil(h / self.max_substep)}")
         u = prepare_inputs(self.model, inputs)
         x_new = rk4_advance(x.tolist(), u, self.model.c, h, self.substeps)
         if not all(map(math.isfinite, x_new)):

@@ -411,6 +411,10 @@ def test_bad_inputs_and_configuration_are_clear_errors():
         plant.step(np.zeros(12), PlantInputs(), 0.0, 0.05)
     with pytest.raises(ValueError, match="raise substeps to at least 4"):
         plant.step(x, PlantInputs(), 0.0, 1.0)
+    fast = FossenRemus100Plant(P.replace(fin_time_constant=0.02))
+    assert fast.max_substep == pytest.approx(0.05)
+    with pytest.raises(ValueError, match=r"0.02 s actuator lag\); raise substeps to at least 2"):
+        fast.step(x, PlantInputs(), 0.0, 0.1)
     with pytest.raises(ValueError, match="substeps must be a positive integer"):
         FossenRemus100Plant(substeps=0)
     with pytest.raises(ValueError, match="eta0 must have shape"):
