@@ -139,7 +139,8 @@ class _Checker:
             self.add(path, f"unknown variable {var!r} of {comp} ({iface.model_name}); "
                            f"parameters and inputs are: {_list(iface.vector_names(*_SETTABLE))}")
             return None
-        vals = value if isinstance(value, list) else [value]
+        # a scalar for a vector sets every element (``Gamma = 15``)
+        vals = value if isinstance(value, list) else [value] * len(names)
         if isinstance(value, list) and names == [var]:
             self.add(path, f"{var!r} is a scalar; got a list {value!r}")
             return None
@@ -270,6 +271,8 @@ class _Checker:
         sigs += [(f"metrics.errors[{i}].desired[{j}]", d) for i, e in enumerate(m.errors)
                  for j, d in enumerate(e.desired) if isinstance(d, str)]
         sigs += [(f"metrics.settling[{i}].signal", s.signal) for i, s in enumerate(m.settling)]
+        sigs += [(f"metrics.circles[{i}].{k}", getattr(c, k)) for i, c in enumerate(m.circles)
+                 for k in ("x", "y")]
         sigs += [(f"metrics.controls[{i}]", c) for i, c in enumerate(m.controls)]
         sigs += [(f"metrics.weights[{i}]", w) for i, w in enumerate(m.weights)]
         for key in m.limits:

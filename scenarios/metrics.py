@@ -9,6 +9,8 @@ Engineering, ch. 5, for settling time and overshoot):
 
 - error ``e(t) = ||desired(t) - actual(t)||_2`` over the listed pairs;
   RMS and max over ``t >= transient``;
+- cross-track error to a circle ``| ||(x, y) - c|| - R |``, RMS and max
+  over ``t >= transient``;
 - 2 % settling time: the first time after which ``|y - r|`` stays within
   ``band * |r - y(0)|`` until the end (None if it never settles);
 - overshoot: the largest excursion past ``r`` in the direction of the
@@ -135,6 +137,13 @@ def compute_metrics(scenario, result) -> dict:
                                    "settling_time": st,
                                    "overshoot_percent": overshoot_percent(y, s.target),
                                    "final": float(y[-1])}
+    if m.circles:
+        out["circles"] = {}
+    for c in m.circles:
+        ct = np.abs(np.hypot(col(c.x) - c.centre[0], col(c.y) - c.centre[1]) - c.radius)
+        late = after(t, ct, m.transient)
+        out["circles"][c.name] = {"rms": rms(late), "max": float(np.max(late)) if len(late)
+                                  else math.nan, "after": m.transient, "final": float(ct[-1])}
     for c in m.controls:
         out["controls"][c] = control_figures(t, col(c), m.limits.get(c))
     for w in m.weights:

@@ -138,7 +138,12 @@ def plot_6dof(d: _Data, folder: Path, roles: dict) -> list[Path]:
     files: list[Path] = []
     p, c, r = roles["plant"], roles["controller"], roles["reference"]
     fig, ax = plt.subplots(figsize=(6, 6))
-    if r and d.has(f"{r}.eta_d[1]"):
+    ref_start = roles.get("reference_start", {})
+    if ref_start.get("trajectory") in ("los_circle",):
+        c, rad = ref_start.get("centre", [1.0, 0.0]), ref_start.get("radius", 10.0)
+        a = np.linspace(0, 2 * np.pi, 361)
+        ax.plot(c[1] + rad * np.sin(a), c[0] + rad * np.cos(a), "--", label="circle")
+    elif r and d.has(f"{r}.eta_d[1]") and np.ptp(d[f"{r}.eta_d[1]"]) > 0:
         ax.plot(d[f"{r}.eta_d[2]"], d[f"{r}.eta_d[1]"], "--", label="desired")
     ax.plot(d[f"{p}.eta[2]"], d[f"{p}.eta[1]"], label="vehicle")
     ax.set_xlabel("y (east) [m]")
@@ -206,6 +211,8 @@ def plot_result_dir(folder: str | Path) -> list[Path]:
     if kind == "none":
         return []
     roles = {k: plots.get(k, k) for k in ("plant", "controller", "reference")}
+    comps = meta["scenario_content"].get("components", {})
+    roles["reference_start"] = comps.get(roles["reference"], {}).get("start", {})
     return PLOTTERS[kind](_Data(folder), folder, roles)
 
 

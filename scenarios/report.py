@@ -17,7 +17,7 @@ from pathlib import Path
 def _flatten(metrics: dict) -> dict[str, float | None]:
     """metrics.json -> {"errors / position / rms": value, ...} (numbers only)."""
     rows: dict[str, float | None] = {}
-    for group in ("errors", "settling", "controls", "weights"):
+    for group in ("errors", "circles", "settling", "controls", "weights"):
         for name, figures in metrics.get(group, {}).items():
             for key, v in figures.items():
                 if isinstance(v, bool) or not (v is None or isinstance(v, (int, float))):

@@ -158,6 +158,9 @@ def _summary(metrics: dict) -> list[str]:
     for name, m in metrics.get("errors", {}).items():
         lines.append(f"error {name}: RMS {m['rms']:.4g}, max {m['max']:.4g} after "
                      f"{m['after']:g} s")
+    for name, m in metrics.get("circles", {}).items():
+        lines.append(f"cross-track {name}: RMS {m['rms']:.4g}, max {m['max']:.4g} after "
+                     f"{m['after']:g} s")
     for name, m in metrics.get("settling", {}).items():
         st = m["settling_time"]
         lines.append(f"settling {name}: {'not settled' if st is None else f'{st:.3g} s'}, "

@@ -182,12 +182,23 @@ class SettlingMetric(_Strict):
     band: float = Field(0.02, gt=0, description="fraction of |target - initial|")
 
 
+class CircleMetric(_Strict):
+    """Cross-track error to a circle: ``| ||(x, y) - centre|| - radius |``."""
+
+    name: str
+    x: str
+    y: str
+    centre: tuple[float, float]
+    radius: float = Field(gt=0)
+
+
 class Metrics(_Strict):
     """``[metrics]``: which numbers ``run`` computes into metrics.json."""
 
     transient: float = Field(0.0, ge=0, description="errors are judged after this time, s")
     errors: list[ErrorMetric] = Field(default_factory=list)
     settling: list[SettlingMetric] = Field(default_factory=list)
+    circles: list[CircleMetric] = Field(default_factory=list)
     controls: list[str] = Field(default_factory=list,
                                 description="actuator signals: integrals, variation, peak")
     limits: dict[str, float] = Field(default_factory=dict,
@@ -419,6 +430,8 @@ def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
         raise ScenarioError([Problem(str(path), "extends", f"file {base!r} not found "
                                                            f"(looked in {path.parent})")])
     parent = _read_toml(base_path, seen + (path.resolve(),))
+    # a variant differs from its base by definition: never inherit its reference result
+    parent.pop("reference_result", None)
     return _merge(parent, data)
 
 
