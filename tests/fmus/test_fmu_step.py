@@ -10,6 +10,7 @@ from controller.api import Reference as Ref
 from controller.baselines import Pid
 from controller.rbf_smc import preset
 from controller.reference import make_reference
+from plant.current import ConstantCurrent, GaussMarkovCurrent, ScheduledCurrent
 from plant.fossen import FossenRemus100Params, FossenRemus100Plant
 from plant.interface import PlantInputs
 from plant.paper_models import PaperDivingPlant, PaperSteeringPlant
@@ -206,3 +207,33 @@ def test_reference_los_uses_the_measured_position(make):
     r = traj.evaluate(H, eta)
     np.testing.assert_allclose(inst.get("eta_d"), r.eta_d, **TOL)
     assert inst.get("eta_d")[5] != 0.0 and inst.get("eta_d")[2] == 4.0
+
+
+# ------------------------------------------------------------------ ocean current
+@pytest.mark.parametrize("fmu_params, lib", [
+    ({"model": "constant", "speed": 0.3, "direction": 1.0, "vertical": 0.01},
+     lambda: ConstantCurrent(0.3, 1.0, 0.01)),
+    ({"model": "gauss_markov", "speed": 0.4, "speed_sigma": 0.1, "speed_time_constant": 5.0,
+      "direction": 0.5, "direction_sigma": 0.3, "direction_time_constant": 8.0, "seed": 7},
+     lambda: GaussMarkovCurrent(
+         mean_speed=0.4, speed_sigma=0.1, speed_time_constant=5.0, mean_direction=0.5,
+         direction_sigma=0.3, direction_time_constant=8.0, seed=7)),
+    ({"model": "schedule", "schedule_count": 3, "schedule_t": [0, 0.05, 0.1, 0, 0, 0, 0, 0],
+      "schedule_speed": [0.1, 0.2, 0.3, 0, 0, 0, 0, 0], "interpolation": "linear",
+      "schedule_direction": [0, 1, 2, 0, 0, 0, 0, 0]},
+     lambda: ScheduledCurrent(
+         rows=((0, 0.1, 0, 0), (0.05, 0.2, 1, 0), (0.1, 0.3, 2, 0)), interpolation="linear")),
+])
+def test_ocean_current_equals_library(make, fmu_params, lib):
+    inst = make("OceanCurrent", **fmu_params)
+    model = lib()
+    state = model.initial_state()
+    np.testing.assert_allclose(inst.get("current_ned"), model.current(state), **TOL)
+    seen = []
+    for k in range(4):
+        state, c = model.step(state, 0.03, t_new=(k + 1) * 0.03)
+        inst.step(0.03)
+        np.testing.assert_allclose(inst.get("current_ned"), c, **TOL)
+        assert inst.get("current_speed") == pytest.approx(state.speed, abs=1e-12)
+        seen.append(c)
+    assert fmu_params["model"] == "constant" or np.ptp(np.array(seen)[:, 0]) > 0
