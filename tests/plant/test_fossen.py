@@ -440,3 +440,23 @@ def test_rigid_body_terms_in_relative_velocity_are_exact_for_a_constant_current(
         lhs = MODEL.M_RB @ nu_dot + coriolis_from_mass(MODEL.M_RB, nu) @ nu
         rhs_ = MODEL.M_RB @ nu_r_dot + coriolis_from_mass(MODEL.M_RB, nu_r) @ nu_r
         np.testing.assert_allclose(lhs, rhs_, rtol=1e-12, atol=1e-12)
+
+
+def test_open_loop_stable_at_the_straight_run(straight):
+    """With the Munk moment zeroed every mode decays (Prestero's model is unstable here)."""
+    x = straight.copy()
+    x[7] = 0.0  # the equilibrium; the run still carries a slowly decaying sway residual
+    up = prepare_inputs(MODEL, PlantInputs(propeller_rpm=1525.0))
+    J = np.zeros((N_STATES, N_STATES))
+    for j in range(N_STATES):
+        e = 1e-7 * max(1.0, abs(x[j]))
+        xp, xm = x.copy(), x.copy()
+        xp[j] += e
+        xm[j] -= e
+        J[:, j] = (rhs(0.0, xp, up, MODEL) - rhs(0.0, xm, up, MODEL)) / (2 * e)
+    keep = [3, 4, 6, 7, 8, 9, 10, 11, 12, 13, 14]  # x, y, z, psi are pure integrators
+    ev = np.linalg.eigvals(J[np.ix_(keep, keep)])
+    assert ev.real.max() < 0.0
+    # the slowest mode is sway: only exp(-3 U_r)-faded linear damping at speed
+    assert -1e-4 < ev.real.max() < -1e-5
+    assert sorted(ev.real)[:2] == pytest.approx([-10.0, -10.0], abs=1e-5)  # fin lags
