@@ -4,9 +4,12 @@ The formulation of T. I. Fossen, "Handbook of Marine Craft Hydrodynamics and
 Motion Control", 2nd ed., Wiley 2021 (section 8.4.2 and ch. 3, 6, 9), as
 used for the remus100 vehicle of his MSS toolbox and PythonVehicleSimulator.
 Here it is written from the equations, with its own structure: a pure
-right-hand side ``rhs(t, x, u, model) -> x_dot`` and RK4 integration from
-``plant.integrators``. Facts and their sources are on the fields of
-``FossenRemus100Params``.
+right-hand side ``rhs(t, x, u, model) -> x_dot`` and classical RK4 (the
+tableau of ``plant.integrators.rk4_step``, run on float lists by
+``rk4_advance``). Facts and their sources are on the fields of
+``FossenRemus100Params``. Where this departs from Fossen's published code
+(RK4 instead of Euler, exact cross-flow integral, flow from astern, 3-D
+current, advance speed through the water) is listed in docs/fossen.md.
 
 Equations of motion (Fossen 2021, the 6-DOF model in relative velocity for a
 constant irrotational current), body origin CO at the centre of buoyancy:
@@ -25,10 +28,11 @@ input ``current_ned`` is held over a communication step).
   (Fossen 2021, ch. 3). M_A: diagonal, surge, sway, heave and pitch, yaw from
   Lamb's k-factors (Lamb 1932, as in Fossen 2021 section 8.4.2), roll ``0.3 I_x``.
 - C_RB(nu_r) nu_r: Newton-Euler at the CO with the CG offset (Fossen 2021,
-  ch. 3); for an irrotational constant current this equals ``M_RB nu_dot + C_RB(nu) nu`` minus
-  ``M_RB nu_r_dot``. C_A(nu_r): Fossen's C_A from M_A (ch. 6) with the Munk moment terms
-  (C_A[4,0], C_A[4,2], C_A[5,0], C_A[5,1] and their transposes) set to zero,
-  as in Fossen's remus100: the model then is open-loop stable.
+  ch. 3); for an irrotational constant current
+  ``M_RB nu_dot + C_RB(nu) nu = M_RB nu_r_dot + C_RB(nu_r) nu_r`` (a test
+  checks it). C_A(nu_r): Fossen's C(M_A, nu_r) (ch. 6) with the Munk moment
+  terms (C_A[4,0], C_A[4,2], C_A[5,0], C_A[5,1] and their transposes) set to
+  zero, as in Fossen's remus100: the model then is open-loop stable.
 - D: linear damping, ``D_11 = M_11/T_surge exp(-3 U_r)``, ``D_22 = M_22/
   T_sway exp(-3 U_r)`` (fade out where quadratic drag and lift dominate),
   ``D_33 = M_33/T_heave``, ``D_44 = 2 zeta_roll omega_roll M_44``, ``D_55 =
@@ -43,8 +47,8 @@ input ``current_ned`` is held over a communication step).
 - tau_crossflow: strip theory in the horizontal plane (Fossen 2021, ch. 6),
   ``Y = -1/2 rho D Cd_2D int |v_r + x r| (v_r + x r) dx`` and ``N`` with an
   extra ``x``, over ``x in [-L/2, L/2]``, with Hoerner's 2-D coefficient.
-  Integrated exactly here (Fossen's code sums 21 rectangles of L/20, which
-  is about 5 % more; see docs/fossen.md).
+  Integrated exactly here (Fossen's code sums 21 rectangles of L/20: 5 %
+  more from v_r^2 and 15 % more from r^2; see docs/fossen.md).
 - tau_act: propeller thrust ``(1 - t) rho D_p^4 (KT_0 n^2 + KT_J (V_a / D_p)
   n)`` and roll torque ``rho D_p^5 (KQ_0 n^2 + KQ_J (V_a/D_p) n) / 10``
   (linearised Wageningen curves, n in rev/s, ``V_a = 0.944 U_r``); fin lift
