@@ -7,6 +7,7 @@ project's 2-core machine. Prints numbers; it asserts nothing.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -18,15 +19,21 @@ from .params import load_parameter_set
 from .remus6dof import Remus6DOFPlant, rhs
 
 
-def _per_step_us(step, x, n: int, repeats: int) -> float:
-    best = float("inf")
+def _per_step_us(step, x, n: int, repeats: int) -> tuple[float, float]:
+    """Best (wall-clock, process CPU) microseconds per call over the repeats.
+
+    CPU time (time.process_time) is what this process itself spent; on a machine
+    shared with other jobs it is the steadier figure, wall-clock the honest one.
+    """
+    best_wall = best_cpu = float("inf")
     for _ in range(repeats):
         xk = x
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _k in range(n):
             xk = step(xk)
-        best = min(best, (time.perf_counter() - t0) / n * 1e6)
-    return best
+        best_wall = min(best_wall, (time.perf_counter() - t0) / n * 1e6)
+        best_cpu = min(best_cpu, (time.process_time() - c0) / n * 1e6)
+    return best_wall, best_cpu
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -59,10 +66,17 @@ def main(argv: list[str] | None = None) -> None:
         rows.append((f"{type(plant_r).__name__}.step", _per_step_us(
             lambda x, pr=plant_r: pr.step(x, tau_in, 0.0, h), xr,
             max(args.steps // 10, 100), 2)))
-    print(f"RK4, one substep of {h} s, parameter set {p.name}; best of the runs; "
+    print(f"RK4, one substep of {h} s, parameter set {p.name}; best of {args.repeats} runs; "
           "target for the 6-DOF fast path: <= 40 us")
-    for name, us in rows:
-        print(f"  {name:40s} {us:9.1f} us/step")
+    print(f"  {'':40s} {'wall':>9s}    {'cpu':>9s}")
+    for name, (wall, cpu) in rows:
+        print(f"  {name:40s} {wall:9.1f} us {cpu:9.1f} us  per step")
+    try:
+        load = os.getloadavg()[0]
+        print(f"  (1-min load average {load:.2f} on {os.cpu_count()} cores: other jobs "
+              "slow the wall-clock figures)")
+    except OSError:
+        pass
 
 
 if __name__ == "__main__":
