@@ -51,17 +51,30 @@ def boundary_layer_smc(mode: str, k: float = 1.0, phi: float = 0.05, **overrides
     return preset(mode, **kw)
 
 
+#: PID gains per mode (None in Pid takes these). Paper modes: from the paper's PD-on-s
+#: gains, Kp = Kv Lambda = 200, Kd = Kv = 100, and Ki = 100 (our choice; Routh-stable for
+#: masses up to Kd Kp / Ki = 200 kg, the heaviest paper channel is 66 kg). auv_6dof
+#: (surge, pitch, heading): the AUV_6DOF RBF-SMC gains (Kp = Kv Lambda, Kd = Kv; surge is
+#: first order) with Ki = Kp / 10 for pitch and heading (our choice: Kp / 4 left the
+#: rudder saturated 40 % of the time on a 10 m LOS circle) and Kp / 4 for surge; the
+#: paper-mode gains saturate the fins.
+PID_PRESETS = {
+    "paper_steering": dict(Kp=200.0, Ki=100.0, Kd=100.0),
+    "paper_diving": dict(Kp=200.0, Ki=100.0, Kd=100.0),
+    "custom": dict(Kp=200.0, Ki=100.0, Kd=100.0),
+    "auv_6dof": dict(Kp=[20.0, 10.0, 5.0], Ki=[5.0, 1.0, 0.5], Kd=[0.0, 10.0, 10.0]),
+}
+
+
 @dataclass(frozen=True, eq=False)
 class Pid:
-    """Per-channel PID. Defaults from the paper's PD-on-s gains: Kp = Kv Lambda = 200,
-    Kd = Kv = 100, and Ki = 100 (our choice; Routh-stable for masses up to Kd Kp / Ki =
-    200 kg, the heaviest paper channel is 66 kg)."""
+    """Per-channel PID; gains left None take PID_PRESETS[mode]."""
 
     mode: str = "custom"
     channels: tuple[int, ...] | None = None
-    Kp: object = 200.0
-    Ki: object = 100.0
-    Kd: object = 100.0
+    Kp: object = None
+    Ki: object = None
+    Kd: object = None
     tau_max: object = None
     freeze_when_saturated: bool = True
     depth_loop: DepthToPitch = field(default_factory=DepthToPitch)
@@ -73,7 +86,9 @@ class Pid:
         n = len(ch)
         object.__setattr__(self, "channels", ch)
         for k in ("Kp", "Ki", "Kd"):
-            object.__setattr__(self, k, per_channel(k, getattr(self, k), n))
+            v = getattr(self, k)
+            v = PID_PRESETS[self.mode][k] if v is None else v
+            object.__setattr__(self, k, per_channel(k, v, n))
         object.__setattr__(self, "tau_max", per_channel("tau_max", self.tau_max, n,
                                                         positive=True, allow_none=True))
         if self.mode == "auv_6dof" and self.alloc is None:

@@ -187,7 +187,12 @@ class Waypoints:
 
 @dataclass(frozen=True)
 class LosCircle:
-    """Heading from line-of-sight guidance to a circle, constant depth and speed (auv_6dof)."""
+    """Heading from line-of-sight guidance to a circle, constant depth and speed (auv_6dof).
+
+    psi_d_dot is the path's turn rate direction * u_d / R, the rate of a vehicle
+    on the circle at u_d (feedforward). Without it the heading channel's integral
+    action on s = (psi_d_dot - r) + Lambda e settles at e = r / Lambda, a steady
+    heading lag (0.3 rad at 1.5 m/s on a 10 m circle with Lambda = 0.5)."""
 
     los: CircleLos = field(default_factory=CircleLos)
     z_d: float = 0.0
@@ -197,8 +202,10 @@ class LosCircle:
         if eta is None:
             raise ValueError("LosCircle.evaluate needs the measured eta (line-of-sight guidance)")
         p = np.zeros(6)
+        v = np.zeros(6)
         p[2], p[5] = self.z_d, self.los.heading(float(eta[0]), float(eta[1]))
-        return Reference(p, u_d=self.u_d)
+        v[5] = self.los.direction * self.u_d / self.los.radius
+        return Reference(p, v, u_d=self.u_d)
 
 
 @dataclass(frozen=True)

@@ -79,3 +79,17 @@ def test_every_controller_has_the_same_interface(kind, mode):
     np.testing.assert_array_equal(again.W, new.W)
     np.testing.assert_array_equal(again.z, new.z)
     np.testing.assert_array_equal(again.filt, new.filt)
+
+
+def test_los_circle_on_prestero_6dof():
+    from controller.guidance import CircleLos
+    from controller.reference import LosCircle
+
+    R = 10.0
+    ref = LosCircle(los=CircleLos(centre=(R, 0.0), radius=R), z_d=2.0, u_d=1.5)
+    r = simulate(Remus6DOFPlant(P), AUV_6DOF.replace(alloc=ALLOC), ref, np.zeros(6), CRUISE,
+                 t_end=60.0, h=0.01)
+    m = r["t"] >= 40.0
+    radial = np.hypot(r["eta"][m, 0] - R, r["eta"][m, 1]) - R
+    assert np.sqrt(np.mean(radial**2)) < 0.5
+    assert np.max(np.abs(r["eta"][m, 2] - 2.0)) < 0.01
