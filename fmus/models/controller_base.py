@@ -16,7 +16,6 @@ auv_6dof: 1 = surge speed, 5 = pitch, 6 = heading).
 
 from __future__ import annotations
 
-import math
 from dataclasses import fields
 
 import numpy as np
@@ -78,16 +77,18 @@ CONTROLLER_IO: tuple[Port, ...] = (
 
 _ALLOC_DEFAULT = AllocationParams()
 _DEPTH_DEFAULT = DepthToPitch()
+_DEPTH_UNITS = {"lookahead": "m", "theta_max": "rad"}  # ki: rad/(m s), declared "1"
 _ALLOC_UNITS = {"Y_uudr": "kg/(m.rad)", "N_uudr": "kg/rad", "Z_uuds": "kg/(m.rad)",
                 "M_uuds": "kg/rad", "X_prop_nominal": "N", "rpm_nominal": "rpm",
                 "fin_limit": "rad", "rpm_min": "rpm", "rpm_max": "rpm", "u_min": "m/s"}
 
 CONTROLLER_COMMON_PARAMETERS: tuple[Port, ...] = (
-    Port("depth_lookahead", "parameter", "Depth outer loop lookahead, theta_d = "
-         "-atan((z_d - z) / lookahead) (auv_6dof)", unit="m",
-         start=_DEPTH_DEFAULT.lookahead, min=0.0),
-    Port("theta_max", "parameter", "Depth outer loop pitch limit (auv_6dof)", unit="rad",
-         start=_DEPTH_DEFAULT.theta_max, min=0.0, max=math.pi / 2),
+    *(Port(f"depth_{f.name}", "parameter",
+           f"Depth outer loop (auv_6dof): {f.name}, theta_d = clip(-atan((z_d - z) / "
+           "lookahead) - ki int(z_d - z) dt, +/-theta_max); default: controller package",
+           unit=_DEPTH_UNITS.get(f.name, "1"), start=float(getattr(_DEPTH_DEFAULT, f.name)),
+           min=0.0)
+      for f in fields(DepthToPitch)),
     *(Port(f"alloc_{f.name}", "parameter",
            f"Actuator allocation coefficient {f.name} (auv_6dof; default Prestero 2001 or "
            "the controller package's choice)", unit=_ALLOC_UNITS[f.name],
@@ -138,7 +139,8 @@ class ControllerSlave(PortSlave):
             "tau_max": (None if np.all(tau_max == 0)
                         else np.where(tau_max == 0, np.finfo(float).max, tau_max)),
             "freeze_when_saturated": bool(v["freeze_when_saturated"]),
-            "depth_loop": DepthToPitch(lookahead=v["depth_lookahead"], theta_max=v["theta_max"]),
+            "depth_loop": DepthToPitch(**{f.name: v[f"depth_{f.name}"]
+                                          for f in fields(DepthToPitch)}),
             "alloc": alloc if v["mode"] == "auv_6dof" else None,
         }
 
@@ -163,7 +165,8 @@ class ControllerSlave(PortSlave):
     def step(self, t: float, h: float) -> None:
         meas, ref = self.measurement()
         state, out = self.ctrl.step(self.state, meas, ref, t, h)
-        values = np.concatenate([out.tau, out.s, out.f_hat, np.ravel(state.W), state.z])
+        values = np.concatenate([out.tau, out.s, out.f_hat, np.ravel(state.W), state.z,
+                                 np.ravel(state.filt)])
         if not np.all(np.isfinite(values)):
             raise Diverged(f"controller output or state became non-finite at t = {t!r}: "
                            f"tau = {out.tau.tolist()}")

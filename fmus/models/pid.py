@@ -3,12 +3,15 @@
 Thin slave over ``controller.baselines.Pid``: tau = Kp e + Ki int(e) + Kd de
 per channel, integral held while the output is clipped. ``f_hat`` carries the
 integral term, ``s`` the sliding variable with Lambda = Kp / Kd (so figures
-compare with the SMC laws), ``W_norm`` is 0.
+compare with the SMC laws), ``W_norm`` is 0. Gains -1 take the mode preset
+(controller.baselines.PID_PRESETS).
 """
 
 from __future__ import annotations
 
-from controller.baselines import Pid
+import numpy as np
+
+from controller.baselines import PID_PRESETS, Pid
 
 from ..ports import ETA_LABELS, Port, vector
 from .controller_base import (
@@ -17,9 +20,25 @@ from .controller_base import (
     MODE_TEXT,
     MODES,
     ControllerSlave,
+    per_dof,
 )
 
-_DEFAULT = Pid(mode="paper_steering")  # the class defaults are the same for every mode
+PRESET = -1.0
+
+
+def _preset_text(gain: str) -> str:
+    parts = []
+    for mode in MODES:
+        v = np.atleast_1d(PID_PRESETS[mode][gain])
+        parts.append(f"{mode} " + (f"{v[0]:g}" if np.all(v == v[0])
+                                   else "[" + ", ".join(f"{x:g}" for x in v) + "]"))
+    return "; ".join(parts)
+
+
+def _gain(name: str, what: str) -> tuple[Port, ...]:
+    return vector(name, "parameter", ETA_LABELS, "1",
+                  f"{what}; -1: the mode preset ({_preset_text(name)})", start=PRESET,
+                  min=PRESET)
 
 
 class PidController(ControllerSlave):
@@ -33,18 +52,16 @@ actuators as in RbfSmcController.</p>
 """
     PORTS = (
         *CONTROLLER_IO,
-        Port("mode", "parameter", f"Channels: {MODE_TEXT}", type="String",
-              start="paper_steering", choices=MODES),
-        *vector("Kp", "parameter", ETA_LABELS, "1", "Proportional gain of the channel in this "
-                "slot (N/m or N m/rad)", start=float(_DEFAULT.Kp[0]), min=0.0),
-        *vector("Ki", "parameter", ETA_LABELS, "1", "Integral gain (N/(m s) or N m/(rad s))",
-                start=float(_DEFAULT.Ki[0]), min=0.0),
-        *vector("Kd", "parameter", ETA_LABELS, "1", "Derivative gain (N s/m or N m s/rad)",
-                start=float(_DEFAULT.Kd[0]), min=0.0),
+        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="String",
+             start="paper_steering", choices=MODES),
+        *_gain("Kp", "Proportional gain of the channel in this slot (N/m or N m/rad)"),
+        *_gain("Ki", "Integral gain (N/(m s) or N m/(rad s))"),
+        *_gain("Kd", "Derivative gain (N s/m or N m s/rad)"),
         *CONTROLLER_COMMON_PARAMETERS,
     )
 
     def make_controller(self) -> Pid:
-        ch = list(self.channels())
-        return Pid(mode=self.v["mode"], Kp=self.vec("Kp")[ch], Ki=self.vec("Ki")[ch],
-                   Kd=self.vec("Kd")[ch], **self.common_options())
+        mode = self.v["mode"]
+        ch = self.channels()
+        gains = {k: per_dof(self.vec(k), ch, PID_PRESETS[mode][k], k) for k in ("Kp", "Ki", "Kd")}
+        return Pid(mode=mode, **gains, **self.common_options())

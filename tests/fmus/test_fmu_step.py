@@ -148,7 +148,8 @@ def test_rbf_smc_overrides_reach_the_law(make):
 @pytest.mark.parametrize("mode", ["paper_steering", "paper_diving", "auv_6dof"])
 def test_pid_steps_equal_library(make, mode):
     inst = make("PidController", mode=mode, Kp=[150.0] * 6, **MEAS, **REF)
-    ctrl = Pid(mode=mode, Kp=150.0)
+    ctrl_preset = Pid(mode=mode)
+    ctrl = Pid(mode=mode, Kp=150.0, Ki=ctrl_preset.Ki, Kd=ctrl_preset.Kd)
     state = ctrl.initial_state()
     meas, ref = lib_inputs()
     for k in range(3):
