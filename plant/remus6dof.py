@@ -433,89 +433,135 @@ def _sum_code(terms: list[tuple[float, str]]) -> str:
     return " + ".join(parts) if parts else "0.0"
 
 
-def fast_rhs_source(p: RemusParams) -> str:
-    """Python source of the fast RHS for ``p``: constants inlined, zero terms dropped."""
+def _rhs_body(p: RemusParams) -> tuple[list[str], list[str]]:
+    """Generated RHS code for ``p``: statements reading the state from locals s3..s14 and
+    the input list u, and the 15 expressions of x_dot (positions x, y, z are not read)."""
     Mi = _block_inverse(M(p))
     A = M_A(p).tolist()
     F = _force_monomials(p)
     kT = p.X_prop_nominal / (p.rpm_nominal * p.rpm_nominal)
     kK = p.K_prop / p.X_prop_nominal
-    lim, Tmax = float(p.fin_limit), float(p.thrust_limit)
+    Tmax = float(p.thrust_limit)
     Tf, Tp = float(p.fin_time_constant), float(p.prop_time_constant)
     names = ("X", "Y", "Z", "K", "Mm", "N")
     L = [
-        "def f(x, u):",
-        "    th = x[4]",
-        "    uu, vv, ww, pp, qq, rr = x[6], x[7], x[8], x[9], x[10], x[11]",
-        "    cf = cos(x[3]); sf = sin(x[3]); ct = cos(th); st = sin(th)",
-        "    cp = cos(x[5]); sp = sin(x[5])",
-        f"    if not fabs(ct) > {_COS_LIMIT!r}:",
-        "        check_theta(th)",
-        "    ctsf = ct * sf; ctcf = ct * cf; stsf = st * sf; stcf = st * cf",
-        "    r00 = cp * ct; r01 = cp * stsf - sp * cf; r02 = sp * sf + cp * stcf",
-        "    r10 = sp * ct; r11 = cp * cf + sp * stsf; r12 = sp * stcf - cp * sf",
-        "    cN = u[9]; cE = u[10]; cD = u[11]",
-        "    if cN or cE or cD:",
-        "        ucb = r00 * cN + r10 * cE - st * cD",
-        "        vcb = r01 * cN + r11 * cE + ctsf * cD",
-        "        wcb = r02 * cN + r12 * cE + ctcf * cD",
-        "        ur = uu - ucb; vr = vv - vcb; wr = ww - wcb",
-        "        tx = qq * wcb - rr * vcb; ty = rr * ucb - pp * wcb; tz = pp * vcb - qq * ucb",
-        "    else:",
-        "        ur = uu; vr = vv; wr = ww",
-        "        tx = ty = tz = 0.0",
-        "    aur = fabs(ur); avr = fabs(vr); awr = fabs(wr)",
-        "    ap = fabs(pp); aq = fabs(qq); ar = fabs(rr)",
+        "uu = s6; vv = s7; ww = s8; pp = s9; qq = s10; rr = s11",
+        "cf = cos(s3); sf = sin(s3); ct = cos(s4); st = sin(s4)",
+        "cp = cos(s5); sp = sin(s5)",
+        f"if not fabs(ct) > {_COS_LIMIT!r}:",
+        "    check_theta(s4)",
+        "ctsf = ct * sf; ctcf = ct * cf; stsf = st * sf; stcf = st * cf",
+        "r00 = cp * ct; r01 = cp * stsf - sp * cf; r02 = sp * sf + cp * stcf",
+        "r10 = sp * ct; r11 = cp * cf + sp * stsf; r12 = sp * stcf - cp * sf",
+        "if cN or cE or cD:",
+        "    ucb = r00 * cN + r10 * cE - st * cD",
+        "    vcb = r01 * cN + r11 * cE + ctsf * cD",
+        "    wcb = r02 * cN + r12 * cE + ctcf * cD",
+        "    ur = uu - ucb; vr = vv - vcb; wr = ww - wcb",
+        "    tx = qq * wcb - rr * vcb; ty = rr * ucb - pp * wcb; tz = pp * vcb - qq * ucb",
+        "else:",
+        "    ur = uu; vr = vv; wr = ww",
+        "    tx = ty = tz = 0.0",
+        "aur = fabs(ur); avr = fabs(vr); awr = fabs(wr)",
+        "ap = fabs(pp); aq = fabs(qq); ar = fabs(rr)",
     ]
-    if Tf > 0.0:
-        L.append("    dr = x[12]; ds = x[13]")
-    else:
-        L.append(f"    dr = min(max(u[0], {-lim!r}), {lim!r})")
-        L.append(f"    ds = min(max(u[1], {-lim!r}), {lim!r})")
-    L.append("    n = x[14]" if Tp > 0.0 else "    n = u[2]")
-    L += [f"    T = {kT!r} * n * fabs(n)",
-          f"    if T > {Tmax!r}:",
-          f"        T = {Tmax!r}",
-          f"    elif T < {-Tmax!r}:",
-          f"        T = {-Tmax!r}",
-          "    u2 = ur * ur"]
+    L.append("dr = s12; ds = s13" if Tf > 0.0 else "dr = dr_cmd; ds = ds_cmd")
+    L.append("n = s14" if Tp > 0.0 else "n = n_cmd")
+    L += [f"T = {kT!r} * n * fabs(n)",
+          f"if T > {Tmax!r}:",
+          f"    T = {Tmax!r}",
+          f"elif T < {-Tmax!r}:",
+          f"    T = {-Tmax!r}",
+          "u2 = ur * ur"]
     extra = {  # fins, propeller, external tau, and minus M_A [w x v_cb; 0]
-        0: [(1.0, "T"), (1.0, "u[3]"), (-A[0][0], "tx"), (-A[0][1], "ty"), (-A[0][2], "tz")],
-        1: [(p.Y_uudr, "u2 * dr"), (1.0, "u[4]"), (-A[1][0], "tx"), (-A[1][1], "ty"),
-            (-A[1][2], "tz")],
-        2: [(p.Z_uuds, "u2 * ds"), (1.0, "u[5]"), (-A[2][0], "tx"), (-A[2][1], "ty"),
-            (-A[2][2], "tz")],
-        3: [(kK, "T"), (1.0, "u[6]"), (-A[3][0], "tx"), (-A[3][1], "ty"), (-A[3][2], "tz")],
-        4: [(p.M_uuds, "u2 * ds"), (1.0, "u[7]"), (-A[4][0], "tx"), (-A[4][1], "ty"),
-            (-A[4][2], "tz")],
-        5: [(p.N_uudr, "u2 * dr"), (1.0, "u[8]"), (-A[5][0], "tx"), (-A[5][1], "ty"),
-            (-A[5][2], "tz")],
+        0: [(1.0, "T"), (1.0, "tX")],
+        1: [(p.Y_uudr, "u2 * dr"), (1.0, "tY")],
+        2: [(p.Z_uuds, "u2 * ds"), (1.0, "tZ")],
+        3: [(kK, "T"), (1.0, "tK")],
+        4: [(p.M_uuds, "u2 * ds"), (1.0, "tM")],
+        5: [(p.N_uudr, "u2 * dr"), (1.0, "tN")],
     }
+    for i in range(6):
+        extra[i] += [(-A[i][0], "tx"), (-A[i][1], "ty"), (-A[i][2], "tz")]
     for i, name in enumerate(names):
         terms = [(c, " * ".join(k)) for k, c in F[i].items()] + extra[i]
-        L.append(f"    {name} = {_sum_code(terms)}")
-    L += [
-        "    tt = st / ct; sq = sf * qq + cf * rr",
-        "    return [",
-        "        r00 * uu + r01 * vv + r02 * ww,",
-        "        r10 * uu + r11 * vv + r12 * ww,",
-        "        -st * uu + ctsf * vv + ctcf * ww,",
-        "        pp + sq * tt,",
-        "        cf * qq - sf * rr,",
-        "        sq / ct,",
-    ]
-    for i in range(6):
-        L.append(f"        {_sum_code([(Mi[i][j], names[j]) for j in range(6)])},")
+        L.append(f"{name} = {_sum_code(terms)}")
+    L.append("tt = st / ct; sq = sf * qq + cf * rr")
+    out = ["r00 * uu + r01 * vv + r02 * ww",
+           "r10 * uu + r11 * vv + r12 * ww",
+           "-st * uu + ctsf * vv + ctcf * ww",
+           "pp + sq * tt",
+           "cf * qq - sf * rr",
+           "sq / ct"]
+    out += [_sum_code([(Mi[i][j], names[j]) for j in range(6)]) for i in range(6)]
     if Tf > 0.0:
-        for i, d in ((0, "dr"), (1, "ds")):
-            sat = (f"({lim!r} if u[{i}] > {lim!r} else {-lim!r} if u[{i}] < {-lim!r} "
-                   f"else u[{i}])")
-            L.append(f"        ({sat} - {d}) * {1.0 / Tf!r},")
+        out += [f"(dr_cmd - dr) * {1.0 / Tf!r}", f"(ds_cmd - ds) * {1.0 / Tf!r}"]
     else:
-        L += ["        0.0,", "        0.0,"]
-    L.append(f"        (u[2] - n) * {1.0 / Tp!r}," if Tp > 0.0 else "        0.0,")
-    L.append("    ]")
+        out += ["0.0", "0.0"]
+    out.append(f"(n_cmd - n) * {1.0 / Tp!r}" if Tp > 0.0 else "0.0")
+    return L, out
+
+
+def _input_prelude(p: RemusParams) -> list[str]:
+    """Statements unpacking the input list u (constant over a step)."""
+    lim = float(p.fin_limit)
+    return [
+        "dr_cmd = u[0]; ds_cmd = u[1]; n_cmd = u[2]",
+        f"dr_cmd = {lim!r} if dr_cmd > {lim!r} else {-lim!r} if dr_cmd < {-lim!r} else dr_cmd",
+        f"ds_cmd = {lim!r} if ds_cmd > {lim!r} else {-lim!r} if ds_cmd < {-lim!r} else ds_cmd",
+        "tX = u[3]; tY = u[4]; tZ = u[5]; tK = u[6]; tM = u[7]; tN = u[8]",
+        "cN = u[9]; cE = u[10]; cD = u[11]",
+    ]
+
+
+def _indent(lines: list[str], n: int) -> list[str]:
+    return [" " * n + ln for ln in lines]
+
+
+def fast_rhs_source(p: RemusParams) -> str:
+    """Python source of the fast RHS ``f(x, u) -> list`` for ``p``: constants inlined,
+    zero terms dropped."""
+    body, out = _rhs_body(p)
+    L = ["def f(x, u):",
+         *_indent(_input_prelude(p), 4),
+         "    s3 = x[3]; s4 = x[4]; s5 = x[5]; s6 = x[6]; s7 = x[7]; s8 = x[8]",
+         "    s9 = x[9]; s10 = x[10]; s11 = x[11]; s12 = x[12]; s13 = x[13]; s14 = x[14]",
+         *_indent(body, 4),
+         "    return [",
+         *(f"        {e}," for e in out),
+         "    ]"]
     return "\n".join(L) + "\n"
+
+
+def fast_rk4_source(p: RemusParams) -> str:
+    """Python source of ``rk4(x, u, h, nsub) -> list``: ``nsub`` classical RK4 steps of
+    h/nsub with the fast RHS inlined four times (no calls, no temporary lists)."""
+    body, out = _rhs_body(p)
+    L = ["def rk4(x, u, h, nsub):",
+         *_indent(_input_prelude(p), 4),
+         "    " + "; ".join(f"x{i} = x[{i}]" for i in range(15)),
+         "    dt = h / nsub; hdt = 0.5 * dt; sixth = dt / 6.0",
+         "    for _ in range(nsub):"]
+    for stage, (prev, c) in enumerate(((None, None), (1, "hdt"), (2, "hdt"), (3, "dt")),
+                                      start=1):
+        if prev is None:
+            L.append("        " + "; ".join(f"s{i} = x{i}" for i in range(3, 15)))
+        else:
+            L.append("        " + "; ".join(f"s{i} = x{i} + {c} * k{prev}_{i}"
+                                            for i in range(3, 15)))
+        L += _indent(body, 8)
+        L += [f"        k{stage}_{i} = {e}" for i, e in enumerate(out)]
+    L += [f"        x{i} += sixth * (k1_{i} + k4_{i} + 2.0 * (k2_{i} + k3_{i}))"
+          for i in range(15)]
+    L.append("    return [" + ", ".join(f"x{i}" for i in range(15)) + "]")
+    return "\n".join(L) + "\n"
+
+
+def _compile(source: str, name: str, p: RemusParams):
+    namespace = {"cos": math.cos, "sin": math.sin, "fabs": abs, "check_theta": _check_theta}
+    code = compile(source, f"<remus6dof {name} for {p.name}>", "exec")
+    exec(code, namespace)  # noqa: S102 - generated from numbers only, no user strings
+    return namespace[name]
 
 
 def make_fast_rhs(p: RemusParams):
@@ -527,11 +573,13 @@ def make_fast_rhs(p: RemusParams):
     1e-12 for both shipped sets and for sets with every offset nonzero.
     Numbers are Python floats throughout: numpy scalars are ~10x slower here.
     """
-    namespace = {"cos": math.cos, "sin": math.sin, "fabs": abs, "min": min, "max": max,
-                 "check_theta": _check_theta}
-    code = compile(fast_rhs_source(p), f"<remus6dof fast rhs for {p.name}>", "exec")
-    exec(code, namespace)  # noqa: S102 - generated from numbers only, no user strings
-    return namespace["f"]
+    return _compile(fast_rhs_source(p), "f", p)
+
+
+def make_fast_rk4(p: RemusParams):
+    """``rk4(x, u, h, nsub) -> list``: RK4 with the fast RHS inlined (``fast_rk4_source``);
+    tested equal to rk4_step on ``rhs`` to round-off."""
+    return _compile(fast_rk4_source(p), "rk4", p)
 
 
 @lru_cache(maxsize=16)
@@ -571,6 +619,7 @@ class Remus6DOFPlant:
         self.params = params or load_parameter_set()
         self.substeps = int(substeps)
         self._f = make_fast_rhs(self.params)
+        self._rk4 = make_fast_rk4(self.params)
 
     def initial_state(self, eta0: np.ndarray, nu0: np.ndarray) -> np.ndarray:
         eta0 = np.asarray(eta0, dtype=float)
@@ -598,20 +647,9 @@ class Remus6DOFPlant:
 
     def step_u(self, x, u: list[float], h: float) -> np.ndarray:
         """``step`` with the input list u of ``rhs`` (the benchmark's hot path)."""
-        f = self._f
         xs = x.tolist() if isinstance(x, np.ndarray) else [float(a) for a in x]
         self._sync_lagless(xs, u)
-        n = self.substeps
-        dt = h / n
-        hdt = 0.5 * dt
-        sixth = dt / 6.0
-        for _ in range(n):
-            k1 = f(xs, u)
-            k2 = f([a + hdt * b for a, b in zip(xs, k1)], u)  # noqa: B905 - lengths fixed
-            k3 = f([a + hdt * b for a, b in zip(xs, k2)], u)  # noqa: B905
-            k4 = f([a + dt * b for a, b in zip(xs, k3)], u)  # noqa: B905
-            xs = [a + sixth * (b1 + b4 + 2.0 * (b2 + b3))
-                  for a, b1, b2, b3, b4 in zip(xs, k1, k2, k3, k4)]  # noqa: B905
+        xs = self._rk4(xs, u, float(h), self.substeps)
         if not math.isfinite(sum(xs)):  # any NaN or inf makes the sum non-finite
             raise FloatingPointError(f"Remus6DOFPlant.step: state became non-finite: {xs}")
         return np.array(xs)

@@ -155,3 +155,47 @@ def test_euler_singularity_is_reported():
     plant = r6.Remus6DOFPlant(SYM)
     with pytest.raises(r6.EulerSingularityError):
         plant.initial_state(np.array([0, 0, 0, 0, -math.pi / 2, 0]), np.zeros(6))
+
+
+@pytest.mark.parametrize("params", [SYM, OFFSET,
+                                    SYM.replace(fin_time_constant=0.0, prop_time_constant=0.0)],
+                         ids=["sym", "offsets", "no-lag"])
+def test_inlined_rk4_equals_rk4_step_on_the_reference_rhs(params):
+    from plant.integrators import rk4_step
+
+    rk4 = r6.make_fast_rk4(params)
+    rng = np.random.default_rng(7)
+    for k in range(6):
+        x, u = _random_state_input(rng, current=k % 2 == 0)
+        if params.fin_time_constant == 0.0:  # lag-free states hold the saturated command
+            x[12:14] = np.clip(u[:2], -params.fin_limit, params.fin_limit)
+            x[14] = u[2]
+        fast = np.array(rk4(x.tolist(), u.tolist(), 0.02, 2))
+        ref = rk4_step(lambda t, y, u=u: r6.rhs(t, y, u, params), 0.0, x, 0.02, substeps=2)
+        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_plant_outputs():
+    plant = r6.Remus6DOFPlant(SYM)
+    eta0 = np.array([1.0, 2.0, 3.0, 0.1, -0.2, 0.5])
+    nu0 = np.array([1.2, 0.1, -0.05, 0.01, 0.02, -0.03])
+    x = plant.initial_state(eta0, nu0)
+    assert x.shape == (plant.n_states,) == (15,)
+    from plant.interface import PlantInputs
+
+    inp = PlantInputs(rudder=0.1, stern_plane=-0.05, propeller_rpm=1200.0,
+                      current_ned=np.array([0.2, -0.1, 0.0]))
+    out = plant.outputs(x, inp)
+    np.testing.assert_array_equal(out.eta, eta0)
+    np.testing.assert_array_equal(out.nu, nu0)
+    np.testing.assert_allclose(out.eta_dot, r6.J(eta0) @ nu0, rtol=1e-15)
+    assert out.depth == 3.0
+    nu_r = nu0[:3] - r6.rotation(*eta0[3:]).T @ np.array([0.2, -0.1, 0.0])
+    assert out.speed == pytest.approx(np.linalg.norm(nu_r), rel=1e-14)
+    assert (out.rudder_actual, out.stern_plane_actual, out.propeller_rpm_actual) == (0, 0, 0)
+    x1 = plant.step(x, inp, 0.0, 0.1)
+    assert x1 is not x and np.all(x == plant.initial_state(eta0, nu0))  # input not mutated
+    out1 = plant.outputs(x1, inp)
+    assert 0.0 < out1.rudder_actual < 0.1 and -0.05 < out1.stern_plane_actual < 0.0
+    with pytest.raises(ValueError, match="tau_ext must have 6 entries"):
+        plant.step(x, PlantInputs(tau_ext=np.zeros(3)), 0.0, 0.1)
