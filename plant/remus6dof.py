@@ -621,7 +621,11 @@ class Remus6DOFPlant:
         self._f = make_fast_rhs(self.params)
         self._rk4 = make_fast_rk4(self.params)
 
-    def initial_state(self, eta0: np.ndarray, nu0: np.ndarray) -> np.ndarray:
+    def initial_state(self, eta0: np.ndarray, nu0: np.ndarray,
+                      actuators: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+        """[eta0, nu0, rudder, stern_plane, rpm]; the actuators start at ``actuators``
+        (default at rest; pass e.g. (0, 0, 1500) to start cruising with the propeller
+        already spinning). Fin angles are saturated to the fin limit."""
         eta0 = np.asarray(eta0, dtype=float)
         nu0 = np.asarray(nu0, dtype=float)
         if eta0.shape != (6,) or nu0.shape != (6,):
@@ -630,7 +634,11 @@ class Remus6DOFPlant:
         if not (np.all(np.isfinite(eta0)) and np.all(np.isfinite(nu0))):
             raise ValueError(f"Remus6DOFPlant.initial_state: non-finite eta0 {eta0} or nu0 {nu0}")
         _check_theta(float(eta0[4]))
-        return np.concatenate([eta0, nu0, np.zeros(3)])
+        dr, ds, n = (float(a) for a in actuators)
+        if not all(math.isfinite(a) for a in (dr, ds, n)):
+            raise ValueError(f"Remus6DOFPlant.initial_state: non-finite actuators {actuators}")
+        p = self.params
+        return np.concatenate([eta0, nu0, [saturate_fin(dr, p), saturate_fin(ds, p), n]])
 
     def _sync_lagless(self, x: list[float], u: list[float]) -> None:
         """With a zero time constant the actuator state is the (saturated) command."""

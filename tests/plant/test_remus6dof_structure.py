@@ -199,3 +199,18 @@ def test_plant_outputs():
     assert 0.0 < out1.rudder_actual < 0.1 and -0.05 < out1.stern_plane_actual < 0.0
     with pytest.raises(ValueError, match="tau_ext must have 6 entries"):
         plant.step(x, PlantInputs(tau_ext=np.zeros(3)), 0.0, 0.1)
+
+
+def test_initial_state_with_spinning_propeller_holds_cruise():
+    from plant import trim
+    from plant.interface import PlantInputs
+
+    p = SYM.replace(B=SYM.W)
+    eq = trim.solve_equilibrium(p)
+    plant = r6.Remus6DOFPlant(p)
+    x = plant.initial_state(eq.state()[:6], np.array(eq.nu), actuators=(0.0, 0.0, 1500.0))
+    np.testing.assert_array_equal(x, eq.state())
+    x1 = plant.step(x, PlantInputs(propeller_rpm=1500.0), 0.0, 0.01)
+    assert np.max(np.abs(x1[3:] - x[3:])) < 1e-12
+    x = plant.initial_state(np.zeros(6), np.zeros(6), actuators=(1.0, -1.0, 0.0))
+    assert (x[12], x[13]) == (p.fin_limit, -p.fin_limit)
