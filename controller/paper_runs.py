@@ -1,6 +1,6 @@
 """The paper's two experiments as plain-numpy closed loops; prints the docs/controller.md figures.
 
-    python -m controller.paper_runs [--t-steer 100] [--h 0.01] [--delay 1]
+    python -m controller.paper_runs [--t-steer 100] [--h 0.01] [--delay 1] [--six-dof]
 
 Steering (paper Sec. 5.1): eta0 = [x, y] = [1, 0], nu0 = [u, v] = [0.05, 0.05],
 circle x_d = 10 cos(0.2 t) + 1, y_d = 10 sin(0.2 t); figure: RMS position error
@@ -18,10 +18,12 @@ import numpy as np
 
 from plant.paper_models import PaperDivingPlant, PaperSteeringPlant
 
+from .allocation import AllocationParams
 from .baselines import ComputedTorque, Pid, boundary_layer_smc, pd
 from .closed_loop import simulate
+from .guidance import CircleLos
 from .rbf_smc import preset
-from .reference import Circle, Constant
+from .reference import Circle, Constant, LosCircle
 
 STEER_ETA0 = np.array([1.0, 0.0, 0, 0, 0, 0])
 STEER_NU0 = np.array([0.05, 0.05, 0, 0, 0, 0])
@@ -45,11 +47,43 @@ def diving_run(controller, t_end=10.0, h=0.01, delay=1):
     return r
 
 
+def six_dof_runs(h=0.01):
+    """auv_6dof on Prestero's 6-DOF plant: a depth/heading step and an LOS circle."""
+    from plant.params import load_parameter_set
+    from plant.remus6dof import Remus6DOFPlant
+
+    p = load_parameter_set()
+    alloc = AllocationParams.from_params(p)
+    plant = Remus6DOFPlant(p)
+    cruise = np.array([1.5, 0, 0, 0, 0, 0.0])
+    ctrls = [("RBF-SMC AUV_6DOF", preset("auv_6dof", alloc=alloc)),
+             ("PD on s", pd("auv_6dof", alloc=alloc)), ("PID", Pid(mode="auv_6dof", alloc=alloc)),
+             ("boundary-layer SMC", boundary_layer_smc("auv_6dof", alloc=alloc))]
+    print(f"auv_6dof, Prestero 6-DOF, h = {h} s: step to z = 5 m, psi = 0.5 rad, u = 1.5 m/s; "
+          f"values at 60 s")
+    step = Constant(eta_d=(0, 0, 5.0, 0, 0, 0.5), u_d=1.5)
+    for name, c in ctrls:
+        r = simulate(plant, c, step, np.zeros(6), cruise, 60.0, h)
+        print(f"  {name:20s} z {r['eta'][-1, 2]:.4f} m  psi {r['eta'][-1, 5]:.4f} rad  "
+              f"u {r['nu'][-1, 0]:.4f} m/s  theta {r['eta'][-1, 4]:+.4f} rad")
+    R = 10.0
+    los = LosCircle(los=CircleLos(centre=(R, 0.0), radius=R), z_d=2.0, u_d=1.5)
+    print("auv_6dof LOS circle R = 10 m at z = 2 m, 1.5 m/s: RMS radial error over 60..120 s")
+    for name, c in ctrls:
+        r = simulate(plant, c, los, np.zeros(6), cruise, 120.0, h)
+        m = r["t"] >= 60.0
+        radial = np.hypot(r["eta"][m, 0] - R, r["eta"][m, 1]) - R
+        print(f"  {name:20s} {np.sqrt(np.mean(radial**2)):.3f} m  max|z - 2| "
+              f"{np.abs(r['eta'][m, 2] - 2).max():.4f} m  rudder TV "
+              f"{np.abs(np.diff(r['rudder'][m])).sum():.2f} rad")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-steer", type=float, default=100.0)
     ap.add_argument("--h", type=float, default=0.01)
     ap.add_argument("--delay", type=int, default=1)
+    ap.add_argument("--six-dof", action="store_true", help="also the auv_6dof runs")
     a = ap.parse_args(argv)
     print(f"steering, {a.t_steer:g} s, h = {a.h} s, delay = {a.delay}: "
           f"RMS |p - p_d| over t >= 20 s")
@@ -69,6 +103,8 @@ def main(argv=None):
                     ("computed torque", ComputedTorque(mode="paper_diving"))]:
         r = diving_run(c, 10.0, a.h, a.delay)
         print(f"  {name:20s} z {r['z_end'] * 100:+8.4f} cm   theta {r['theta_end']:+.2e} rad")
+    if a.six_dof:
+        six_dof_runs(a.h)
 
 
 if __name__ == "__main__":
