@@ -74,6 +74,9 @@ U_RUDDER, U_STERN, U_RPM = 0, 1, 2
 U_TAU = slice(3, 9)
 U_CURRENT = slice(9, 12)
 
+INPUT_NAMES = ("rudder", "stern_plane", "propeller_rpm", *(f"tau_ext[{i}]" for i in range(6)),
+               *(f"current_ned[{i}]" for i in range(3)))
+
 THETA_LIMIT = math.radians(89.0)  # rad; beyond this the Euler kinematics are refused
 _COS_LIMIT = math.cos(THETA_LIMIT)
 
@@ -599,8 +602,13 @@ def inputs_vector(inputs: PlantInputs) -> list[float]:
     if tau.shape != (6,) or cur.shape != (3,):
         raise ValueError(f"PlantInputs: tau_ext must have 6 entries and current_ned 3, got "
                          f"shapes {tau.shape} and {cur.shape}")
-    return [float(inputs.rudder), float(inputs.stern_plane), float(inputs.propeller_rpm),
-            *tau.tolist(), *cur.tolist()]
+    u = [float(inputs.rudder), float(inputs.stern_plane), float(inputs.propeller_rpm),
+         *tau.tolist(), *cur.tolist()]
+    if not math.isfinite(sum(u)):
+        bad = [f"{name}={v!r}" for name, v in zip(INPUT_NAMES, u, strict=True)
+               if not math.isfinite(v)]
+        raise ValueError(f"PlantInputs: non-finite input(s) {', '.join(bad)}")
+    return u
 
 
 class Remus6DOFPlant:
@@ -655,7 +663,12 @@ class Remus6DOFPlant:
 
     def step_u(self, x, u: list[float], h: float) -> np.ndarray:
         """``step`` with the input list u of ``rhs`` (the benchmark's hot path)."""
+        if not (math.isfinite(h) and h >= 0.0):
+            raise ValueError(f"Remus6DOFPlant.step: h must be finite and >= 0, got {h!r}")
         xs = x.tolist() if isinstance(x, np.ndarray) else [float(a) for a in x]
+        if len(xs) != N_STATES:
+            raise ValueError(f"Remus6DOFPlant.step: state must have {N_STATES} entries, "
+                             f"got {len(xs)}")
         self._sync_lagless(xs, u)
         xs = self._rk4(xs, u, float(h), self.substeps)
         if not math.isfinite(sum(xs)):  # any NaN or inf makes the sum non-finite

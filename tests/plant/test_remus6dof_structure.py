@@ -214,3 +214,20 @@ def test_initial_state_with_spinning_propeller_holds_cruise():
     assert np.max(np.abs(x1[3:] - x[3:])) < 1e-12
     x = plant.initial_state(np.zeros(6), np.zeros(6), actuators=(1.0, -1.0, 0.0))
     assert (x[12], x[13]) == (p.fin_limit, -p.fin_limit)
+
+
+def test_bad_step_arguments_are_named():
+    from plant.interface import PlantInputs
+
+    plant = r6.Remus6DOFPlant(SYM)
+    x = plant.initial_state(np.zeros(6), np.zeros(6))
+    with pytest.raises(ValueError, match=r"non-finite input\(s\) rudder=nan"):
+        plant.step(x, PlantInputs(rudder=float("nan")), 0.0, 0.1)
+    with pytest.raises(ValueError, match=r"current_ned\[2\]=inf"):
+        plant.step(x, PlantInputs(current_ned=np.array([0, 0, np.inf])), 0.0, 0.1)
+    with pytest.raises(ValueError, match="h must be finite and >= 0"):
+        plant.step(x, PlantInputs(), 0.0, -0.1)
+    with pytest.raises(ValueError, match="state must have 15 entries"):
+        plant.step(x[:12], PlantInputs(), 0.0, 0.1)
+    with pytest.raises(ValueError, match="substeps must be a positive integer"):
+        r6.Remus6DOFPlant(SYM, substeps=0)
