@@ -109,7 +109,7 @@ def compare_reference(t: np.ndarray, columns: list[str], values: np.ndarray,
         per[n] = excess
         if excess > worst or worst_name is None:
             worst_name, worst = n, excess
-    ok = not missing and bool(per) and worst <= 1.0 and tr[-1] <= t[-1] + 1e-9
+    ok = bool(not missing and per and worst <= 1.0 and tr[-1] <= t[-1] + 1e-9)
     return {"file": str(ref_path), "atol": atol, "rtol": rtol, "pass": ok,
             "worst_variable": worst_name, "worst_excess": worst, "missing": missing,
             "excess_by_variable": per}

@@ -3,6 +3,11 @@
 ``python -m scenarios.refdata RESULT_DIR OUT.csv --every 1.0 --vars plant.eta ...``
 keeps one row per ``every`` seconds and the named columns (a vector name
 such as ``plant.eta`` keeps all its elements), at 17 significant digits.
+
+``python -m scenarios.refdata --regenerate --fmu-dir build/fmus`` re-runs
+every shipped scenario that has a ``[reference_result]`` and rewrites its
+file with the same columns and spacing (do this, and say why in the commit,
+when a change to a plant or controller moves the trajectories on purpose).
 """
 
 from __future__ import annotations
@@ -36,13 +41,47 @@ def decimate(result_csv: str | Path, out_csv: str | Path, every: float,
     return len(rows)
 
 
+def regenerate(fmu_dir: str | Path, names: list[str] | None = None) -> None:
+    """Re-run the shipped scenarios with a reference result; rewrite the files."""
+    import tempfile
+
+    from .master import read_csv
+    from .run import run_scenario
+    from .schema import load_scenario
+
+    here = Path(__file__).parent
+    for path in sorted(here.glob("*.toml")):
+        if names and path.stem not in names:
+            continue
+        sc = load_scenario(path, fmu_dir=fmu_dir)
+        if sc.reference_result is None:
+            continue
+        ref = here / sc.reference_result.file
+        cols, old = read_csv(ref)
+        every = float(old[1, 0] - old[0, 0])
+        with tempfile.TemporaryDirectory() as tmp:
+            result, _ = run_scenario(sc, tmp, progress=False, plots=False)
+            if result.status != "completed":
+                raise SystemExit(f"{path.name}: {result.message}")
+            n = decimate(Path(tmp) / "results.csv", ref, every, cols)
+        print(f"{ref}: {n} rows")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m scenarios.refdata", description=__doc__)
-    ap.add_argument("result_dir")
-    ap.add_argument("out")
+    ap.add_argument("result_dir", nargs="?")
+    ap.add_argument("out", nargs="?")
     ap.add_argument("--every", type=float, default=1.0, help="seconds between rows")
-    ap.add_argument("--vars", nargs="+", required=True)
+    ap.add_argument("--vars", nargs="+")
+    ap.add_argument("--regenerate", nargs="*", metavar="SCENARIO",
+                    help="re-run shipped scenarios (all, or these names) and rewrite references")
+    ap.add_argument("--fmu-dir", default="build/fmus")
     a = ap.parse_args(argv)
+    if a.regenerate is not None:
+        regenerate(a.fmu_dir, a.regenerate)
+        return 0
+    if not (a.result_dir and a.out and a.vars):
+        ap.error("give RESULT_DIR OUT --vars ..., or --regenerate")
     n = decimate(Path(a.result_dir) / "results.csv", a.out, a.every, a.vars)
     print(f"{a.out}: {n} rows")
     return 0

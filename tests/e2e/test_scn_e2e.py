@@ -1,0 +1,125 @@
+"""End to end: the shipped scenarios with the real FMUs, through `remus-cosim run`.
+
+Acceptance figures of issue 5 and regression against the committed
+reference results (scenarios/reference/<scenario>.csv, one row per second,
+tolerances stated in each scenario's [reference_result]). Each scenario
+runs once per session; the tests read its result folder.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmus.testing import built_fmus
+from scenarios.cli import main
+from scenarios.master import read_csv
+
+pytestmark = [pytest.mark.e2e, pytest.mark.fmu]
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+_RUNS: dict[str, Path] = {}
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    paths = built_fmus(tmp_path_factory.mktemp("fmus"))
+    return next(iter(paths.values())).parent
+
+
+@pytest.fixture(scope="session")
+def run(fmu_dir, tmp_path_factory):
+    """run(name, *extra_args) -> result folder (each distinct run once per session)."""
+
+    def _run(name: str, *extra: str, plots: bool = False) -> Path:
+        key = " ".join((name, *extra))
+        if key not in _RUNS:
+            out = tmp_path_factory.mktemp(name)
+            args = ["run", str(SCENARIOS / f"{name}.toml"), "--out", str(out),
+                    "--fmu-dir", str(fmu_dir), "--quiet", *extra]
+            if not plots:
+                args.append("--no-plots")
+            assert main(args) == 0
+            _RUNS[key] = out
+        return _RUNS[key]
+
+    return _run
+
+
+def metrics(folder: Path) -> dict:
+    return json.loads((folder / "metrics.json").read_text())
+
+
+def column(folder: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
+    cols, data = read_csv(folder / "results.csv")
+    return data[:, 0], data[:, 1 + cols.index(name)]
+
+
+def test_paper_steering_converges_onto_the_circle(run):
+    out = run("paper_steering", plots=True)
+    m = metrics(out)
+    rms = m["errors"]["position"]["rms"]
+    print(f"paper_steering: RMS position error after 20 s = {rms:.4f} m")
+    assert rms <= 0.6
+    assert m["circles"]["circle"]["rms"] <= 0.6
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "completed" and meta["steps_done"] == 10000
+    assert set(meta["fmus"]) == {"plant", "controller", "reference"}
+    assert all(f["guid"] for f in meta["fmus"].values())
+    for fig in ("fig03_path", "fig04_positions", "fig05_velocities", "fig06_f_hat",
+                "fig07_control"):
+        assert (out / f"{fig}.png").stat().st_size > 10_000
+
+
+def test_paper_diving_regulates_without_offset(run):
+    out = run("paper_diving")
+    t, z = column(out, "plant.eta[3]")
+    _, theta = column(out, "plant.eta[5]")
+    late = t >= 10.0
+    assert np.max(np.abs(z[late])) < 0.01
+    assert np.max(np.abs(theta[late])) < 0.01
+    # no steady offset: the last 10 s average is far inside the 1 cm band
+    assert abs(np.mean(z[t >= 40.0])) < 1e-3
+
+
+def test_pd_baseline_shows_the_buoyancy_offset(run):
+    out = run("paper_diving_pd")
+    t, z = column(out, "plant.eta[3]")
+    offset = np.mean(z[t >= 40.0])
+    # (B - W) / (Kv Lambda) = (306 - 299) N / 200 N/m = 3.5 cm, the vehicle floats up (z < 0)
+    print(f"paper_diving_pd: steady depth offset = {offset * 100:.2f} cm")
+    assert offset == pytest.approx(-0.035, abs=0.002)
+
+
+@pytest.mark.slow
+def test_remus6dof_depth_heading_settles(run):
+    out = run("remus6dof_depth_heading")
+    m = metrics(out)
+    depth, heading = m["settling"]["depth"], m["settling"]["heading"]
+    print(f"remus6dof_depth_heading: settling depth {depth['settling_time']} s, heading "
+          f"{heading['settling_time']} s (steps at t = 10 s); fin total variation "
+          f"{m['controls']['plant.rudder_actual']['total_variation_per_s']:.4g} rad/s (rudder), "
+          f"{m['controls']['plant.stern_plane_actual']['total_variation_per_s']:.4g} rad/s "
+          "(stern plane)")
+    assert depth["settling_time"] is not None and depth["settling_time"] <= 120.0
+    assert heading["settling_time"] is not None and heading["settling_time"] <= 120.0
+    for fin in ("plant.rudder_actual", "plant.stern_plane_actual"):
+        assert m["controls"][fin]["peak_fraction_of_limit"] <= 1.0 + 1e-9
+        # no chatter: far less than one full-range swing (2 x 0.26 rad) per second
+        assert m["controls"][fin]["total_variation_per_s"] < 0.1
+
+
+@pytest.mark.parametrize("name", ["paper_steering", "paper_diving", "paper_diving_pd",
+                                  pytest.param("remus6dof_depth_heading",
+                                               marks=pytest.mark.slow),
+                                  pytest.param("remus6dof_circle", marks=pytest.mark.slow)])
+def test_matches_committed_reference_result(run, name):
+    m = metrics(run(name))
+    ref = m["reference"]
+    print(f"{name}: worst {ref['worst_variable']} at {ref['worst_excess']:.3g} of the "
+          f"tolerance (atol {ref['atol']:g}, rtol {ref['rtol']:g})")
+    assert ref["missing"] == []
+    assert ref["pass"], ref
