@@ -22,6 +22,7 @@ from .allocation import AllocationParams
 from .baselines import ComputedTorque, Pid, boundary_layer_smc, pd
 from .closed_loop import simulate
 from .guidance import CircleLos
+from .rbf import grid_centres
 from .rbf_smc import preset
 from .reference import Circle, Constant, LosCircle
 
@@ -89,6 +90,8 @@ def main(argv=None):
           f"RMS |p - p_d| over t >= 20 s")
     for name, c in [("RBF-SMC Gamma=15", preset("paper_steering")),
                     ("RBF-SMC Gamma=100", preset("paper_steering", Gamma=100.0)),
+                    ("RBF-SMC 7x7 grid", preset("paper_steering", widths=1.0,
+                                                centres=grid_centres(-1.5, 1.5, 7))),
                     ("PD on s", pd("paper_steering")), ("PID", Pid(mode="paper_steering")),
                     ("boundary-layer SMC", boundary_layer_smc("paper_steering")),
                     ("computed torque", ComputedTorque(mode="paper_steering"))]:

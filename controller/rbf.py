@@ -73,6 +73,19 @@ def paper_centres(row: np.ndarray, n_rows: int = 2) -> np.ndarray:
     return np.tile(row, (n_rows, 1))
 
 
+def grid_centres(lo: float, hi: float, n: int) -> np.ndarray:
+    """Centres on an n x n grid over [lo, hi]^2 of the [e, de] plane (2 x n^2).
+
+    An alternative to the paper's centres that spans the operating range
+    (docs/controller.md: a 7 x 7 grid over [-1.5, 1.5]^2 with b = 1 cuts the
+    steering RMS error from 0.54 m to 0.18 m at Gamma = 15)."""
+    if not (n >= 1 and hi > lo):
+        raise ValueError(f"grid_centres: need n >= 1 and hi > lo, got n={n}, lo={lo}, hi={hi}")
+    g = np.linspace(lo, hi, int(n))
+    E, DE = np.meshgrid(g, g)
+    return np.vstack([E.ravel(), DE.ravel()])
+
+
 def channel_input(kind: str, e: float, de: float, eta_d: float = 0.0, deta_d: float = 0.0,
                   ddeta_d: float = 0.0, scale: np.ndarray | None = None) -> np.ndarray:
     """Network input of one channel: ``[e, de]`` or the normalised 5-D input."""

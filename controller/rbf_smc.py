@@ -164,7 +164,21 @@ class RbfSmc:
         return self._layer.n_nodes
 
     def replace(self, **kw) -> RbfSmc:
-        """A copy with some fields changed (re-validated)."""
+        """A copy with some fields changed (re-validated). Changing the centres keeps a
+        uniform W0 (e.g. the default 0) and uniform widths as scalars for the new number
+        of nodes."""
+        if "centres" in kw and "widths" not in kw:
+            b = self.widths
+            if not np.all(b == b[0]):
+                raise ValueError("replace(centres=...): give widths too, the current widths "
+                                 "are not uniform and do not fit a new number of nodes")
+            kw["widths"] = float(b[0])
+        if "centres" in kw and "W0" not in kw:
+            W0 = self.W0
+            if W0.size and not np.all(W0 == W0.flat[0]):
+                raise ValueError("replace(centres=...): give W0 too, the current W0 is not "
+                                 "uniform and does not fit a new number of nodes")
+            kw["W0"] = float(W0.flat[0]) if W0.size else 0.0
         return replace(self, **kw)
 
     def initial_state(self) -> ControllerState:

@@ -44,3 +44,14 @@ def test_full_input_is_normalised():
     x = channel_input("full", 1.0, 2.0, 3.0, 4.0, 5.0, scale=[1, 2, 3, 4, 5])
     np.testing.assert_array_equal(x, np.ones(5))
     np.testing.assert_array_equal(channel_input("e_de", 1.0, 2.0), [1.0, 2.0])
+
+
+def test_grid_centres_span_the_plane():
+    from controller.rbf import grid_centres
+
+    c = grid_centres(-1.5, 1.5, 7)
+    assert c.shape == (2, 49)
+    assert c.min() == -1.5 and c.max() == 1.5
+    assert len({tuple(col) for col in c.T}) == 49
+    with pytest.raises(ValueError, match="hi > lo"):
+        grid_centres(1.0, -1.0, 3)

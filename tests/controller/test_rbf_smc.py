@@ -236,3 +236,15 @@ def test_bad_configuration_is_named():
         one_dof(rbf_input="full")
     with pytest.raises(ValueError, match="eta must have 6"):
         Measurement(np.zeros(3), np.zeros(6))
+
+
+def test_replace_centres_resizes_a_uniform_W0_and_full_input_works():
+    from controller.rbf import paper_centres
+
+    c = preset("paper_diving").replace(centres=paper_centres(np.linspace(-1, 1, 9)))
+    assert c.initial_state().W.shape == (2, 9)
+    full = preset("paper_diving", rbf_input="full", rbf_input_scale=[1, 1, 1, 1, 1],
+                  centres=paper_centres(np.zeros(3), 5))
+    meas = Measurement(np.r_[0, 0, 0.5, 0, 0.1, 0], np.zeros(6))
+    _, out = full.step(full.initial_state(), meas, Reference(np.zeros(6)), 0.0, H)
+    assert out.s[2] == pytest.approx(-1.0) and np.isfinite(out.tau[2])
