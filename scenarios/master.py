@@ -132,8 +132,12 @@ class FmuSlave:
         )
         from fmpy.logging import addLoggerProxy
 
+        # fmpy's native proxy keeps ONE Python logger for the process (the last
+        # registered), so the component is named from the instanceName argument
+        # (the scenario's component name), not from this closure.
         def _log(component, instance_name, status, category, message):
-            logger(self.name, int(status), (category or b"").decode("utf-8", "replace"),
+            name = (instance_name or b"").decode("utf-8", "replace") or self.name
+            logger(name, int(status), (category or b"").decode("utf-8", "replace"),
                    (message or b"").decode("utf-8", "replace"))
 
         cb = fmi2CallbackFunctions()

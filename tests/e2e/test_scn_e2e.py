@@ -123,3 +123,19 @@ def test_matches_committed_reference_result(run, name):
           f"tolerance (atol {ref['atol']:g}, rtol {ref['rtol']:g})")
     assert ref["missing"] == []
     assert ref["pass"], ref
+
+
+def test_failing_fmu_leaves_partial_results_and_names_itself(fmu_dir, tmp_path, capsys):
+    status = main(["run", str(SCENARIOS / "paper_diving.toml"), "--out", str(tmp_path),
+                   "--fmu-dir", str(fmu_dir), "--quiet", "--no-plots",
+                   "--set", "plant.divergence_limit=0.62", "--set", "simulation.stop=2.0"])
+    err = capsys.readouterr().err
+    assert status == 1
+    # the plant refuses the step that takes heave speed |w| past the limit
+    assert "plant: fmi2DoStep failed at t = 0.58 s (step 58)" in err
+    assert "[DISCARD] plant t=0.58 s:" in err and "divergence_limit" in err
+    assert "partial results (59 rows, up to t = 0.58 s)" in err
+    cols, data = read_csv(tmp_path / "results.csv")
+    assert data.shape[0] == 59 and data[-1, 0] == pytest.approx(0.58)
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["status"] == "failed" and meta["steps_done"] == 58
