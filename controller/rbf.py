@@ -62,6 +62,11 @@ class RbfLayer:
         d2 = np.sum((x[:, None] - self.centres) ** 2, axis=0)
         return np.exp(-d2 / (2.0 * self.widths**2))
 
+    def activations_batch(self, X: np.ndarray) -> np.ndarray:
+        """h for several inputs at once: X (k, n_in) -> (k, m)."""
+        d2 = np.sum((X[:, :, None] - self.centres[None, :, :]) ** 2, axis=1)
+        return np.exp(-d2 / (2.0 * self.widths**2))
+
     def output(self, W: np.ndarray, x: np.ndarray) -> float:
         """f_hat = W^T h(x) of eq. (9)-(10) for a single-output network (W shape (m,))."""
         return float(np.dot(W, self.activations(x)))

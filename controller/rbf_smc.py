@@ -192,11 +192,16 @@ class RbfSmc:
 
     def activations(self, sig: ChannelSignals) -> np.ndarray:
         """h_i for every channel, shape (n_ch, m)."""
-        return np.array([
-            self._layer.activations(channel_input(
-                self.rbf_input, sig.e[i], sig.de[i], sig.x_d[i], sig.x_d_dot[i],
-                sig.x_d_ddot[i], self.rbf_input_scale))
-            for i in range(self.n_channels)])
+        if self.rbf_input == "e_de":
+            X = np.column_stack([sig.e, sig.de])
+            if self.rbf_input_scale is not None:
+                X = np.array([channel_input("e_de", a, b, scale=self.rbf_input_scale)
+                              for a, b in X])
+        else:
+            X = np.array([channel_input("full", sig.e[i], sig.de[i], sig.x_d[i], sig.x_d_dot[i],
+                                        sig.x_d_ddot[i], self.rbf_input_scale)
+                          for i in range(self.n_channels)])
+        return self._layer.activations_batch(X)
 
     def bounds(self, meas: Measurement):
         lo = hi = None

@@ -55,3 +55,10 @@ def test_grid_centres_span_the_plane():
     assert len({tuple(col) for col in c.T}) == 49
     with pytest.raises(ValueError, match="hi > lo"):
         grid_centres(1.0, -1.0, 3)
+
+
+def test_batch_activations_equal_single_ones():
+    layer = RbfLayer(paper_centres(np.linspace(-1, 1, 5)), [0.5, 1, 2, 1, 0.5])
+    X = np.array([[0.1, -0.3], [2.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_allclose(layer.activations_batch(X),
+                               [layer.activations(x) for x in X], rtol=1e-15)
