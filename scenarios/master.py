@@ -36,8 +36,10 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -389,6 +391,7 @@ class Master:
         self.log_stream = log_stream if log_stream is not None else sys.stderr
         self.log: list[str] = []
         self.k = 0  # current step (the logger reads it for the time stamp)
+        self._interrupted = False
 
         # the signal vector Y: every Real output that is connected or recorded
         used: dict[str, list[str]] = {n: [] for n in self.slaves}
@@ -513,6 +516,8 @@ class Master:
         take = np.take
         for k in range(self.n_steps):
             self.k = k
+            if self._interrupted:
+                raise KeyboardInterrupt
             t = t0 + k * h
             if k in events:
                 self._apply_events(k)
@@ -555,6 +560,7 @@ class Master:
         """
         wall0 = _time.perf_counter()
         status, message = "completed", ""
+        restore = self._catch_ctrl_c()
         try:
             for o in self.observers:
                 o.started(self)
@@ -566,6 +572,7 @@ class Master:
         except CosimError as e:
             status, message = "failed", str(e)
         finally:
+            restore()
             shutdown = self._shutdown()
         if shutdown and status == "completed":
             status, message = "failed", "; ".join(shutdown)
@@ -578,6 +585,28 @@ class Master:
         for o in self.observers:
             o.finished(self, result)
         return result
+
+    def _catch_ctrl_c(self):
+        """Turn the first Ctrl-C into a stop at the next step boundary.
+
+        A KeyboardInterrupt raised inside an FMU's own Python code would make
+        that FMU fatal (pythonfmu turns exceptions into fmi2Fatal) and then it
+        could not even be freed; a flag checked once per step avoids that. A
+        second Ctrl-C interrupts at once.
+        """
+        self._interrupted = False
+        if threading.current_thread() is not threading.main_thread():
+            return lambda: None
+        previous = signal.getsignal(signal.SIGINT)
+
+        def handler(signum, frame):
+            if self._interrupted:
+                signal.signal(signal.SIGINT, previous)
+                raise KeyboardInterrupt
+            self._interrupted = True
+
+        signal.signal(signal.SIGINT, handler)
+        return lambda: signal.signal(signal.SIGINT, previous)
 
     def _shutdown(self) -> list[str]:
         problems = []

@@ -139,3 +139,28 @@ def test_failing_fmu_leaves_partial_results_and_names_itself(fmu_dir, tmp_path, 
     assert data.shape[0] == 59 and data[-1, 0] == pytest.approx(0.58)
     meta = json.loads((tmp_path / "run.json").read_text())
     assert meta["status"] == "failed" and meta["steps_done"] == 58
+
+
+def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "scenarios.cli", "run",
+                          str(SCENARIOS / "paper_steering.toml"), "--out", str(tmp_path),
+                          "--fmu-dir", str(fmu_dir), "--no-plots"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    seen = b""
+    while b"t=" not in seen:  # the progress bar shows simulated time: the loop is running
+        chunk = p.stderr.read(1)
+        assert chunk, seen.decode(errors="replace")
+        seen += chunk
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    err = (seen + err).decode(errors="replace")
+    assert p.returncode == 130, err
+    assert "interrupted (Ctrl-C) at t = " in err and "Traceback" not in err
+    cols, data = read_csv(tmp_path / "results.csv")
+    assert 1 < data.shape[0] < 10001
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["status"] == "interrupted" and meta["rows"] == data.shape[0]

@@ -158,3 +158,23 @@ def test_fmu_log_messages_carry_component_and_time():
     res = run([slave], [], stop=0.1, log_stream=Stream())
     assert res.log == ["[WARNING] noisy t=0.05 s: parameter clipped"]
     assert any("noisy t=0.05 s" in s for s in lines)
+
+
+def test_sigint_stops_at_the_next_step_boundary():
+    import os
+    import signal
+
+    def step(t, h, v, st):
+        if abs(t - 0.3) < 1e-12:
+            os.kill(os.getpid(), signal.SIGINT)  # as if the user pressed Ctrl-C here
+        return {"y": t + h}
+
+    s = FakeSlave("clock", [], ["y"], step)
+    before = signal.getsignal(signal.SIGINT)
+    res = run([s], [], stop=1.0)
+    assert res.status == "interrupted"
+    # the step in progress completes; the master stops before the next one
+    assert res.steps_done == 31 and res.n_rows == 32
+    assert "t = 0.31 s (step 31)" in res.message
+    assert s.terminated and s.freed
+    assert signal.getsignal(signal.SIGINT) is before
