@@ -101,6 +101,35 @@ def decode_like(template: Any, enc: Any) -> Any:
 
 
 # ---------------------------------------------------------------- the slave
+# pythonfmu 0.7.0's runtime turns any Python exception into fmi2Fatal and,
+# on the way (handle_py_exception -> cleanPyObject in PySlaveInstance.cpp),
+# releases its references to the class, the instance and the log queue
+# without forgetting them; fmi2FreeInstance releases them again. Measured
+# here: a few failed instances later the process dies with a corrupted heap.
+# So no slave method lets an exception out: errors are logged with their
+# fmi2Status and reported through the return value where FMI has one
+# (doStep: False = fmi2Discard). Where it has none (the initialisation
+# calls), the instance remembers the failure, logs it at fmi2Error and
+# discards every later doStep with the same message. The exception paths
+# still park one extra reference to each object (_park_references), so that a
+# failure where an exception cannot be avoided does not free live objects.
+_PARKED: list = []
+
+
+def _guarded(name: str):
+    """Wrap Fmi2Slave method ``name`` so an exception leaving it parks the references."""
+
+    def method(self, *args, **kwargs):
+        try:
+            return getattr(Fmi2Slave, name)(self, *args, **kwargs)
+        except BaseException:
+            self._park_references()
+            raise
+
+    method.__name__ = name
+    return method
+
+
 class PortSlave(Fmi2Slave):
     """Base of every FMU slave here; see the module docstring for the contract."""
 
@@ -129,6 +158,7 @@ class PortSlave(Fmi2Slave):
         self._real_inputs = [p.name for p in self.PORTS
                              if p.causality == "input" and p.type == "Real"]
         self.initialized = False
+        self.failed: str | None = None  # why initialisation failed
         self.start_time = 0.0
 
     def _register(self, p: Port) -> None:
@@ -206,22 +236,40 @@ class PortSlave(Fmi2Slave):
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
-        self.start_time = float(start_time)
+        self.start_time = float(start_time)  # cannot raise
+
+    def _park_references(self) -> None:
+        _PARKED.extend((type(self), self, self.log_queue))
+
+    for _name in ("enter_initialization_mode", "terminate", "get_integer", "get_real",
+                  "get_boolean", "get_string", "set_integer", "set_real", "set_boolean",
+                  "set_string"):
+        locals()[_name] = _guarded(_name)
+    del _name
 
     def exit_initialization_mode(self) -> None:
-        problems = self.check_parameters()
-        if not problems:
-            try:
-                self.setup()
-            except (ParameterProblem, ValueError) as exc:
-                problems = [str(exc)]
+        """Check the parameters and set up; on failure log at fmi2Error, never raise."""
+        try:
+            problems = self.check_parameters()
+            if not problems:
+                try:
+                    self.setup()
+                except (ParameterProblem, ValueError) as exc:
+                    problems = [str(exc)]
+        except Exception as exc:  # a bug: report it the same way
+            problems = [f"unexpected {exc!r}"]
         if problems:
-            message = "initialization failed: " + "; ".join(problems)
-            self._fail(message)
-            raise ParameterProblem(message)
+            self.failed = "initialization failed: " + "; ".join(problems)
+            self._fail(self.failed)
+            return
         self.initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """One step; False (fmi2Discard) with a logged message on any problem."""
+        if not self.initialized:
+            why = self.failed or "fmi2ExitInitializationMode was not called"
+            self._fail(f"step at t = {current_time!r} refused: {why}", Fmi2Status.discard)
+            return False
         bad = [f"{n} = {self.v[n]!r}" for n in self._real_inputs
                if not math.isfinite(self.v[n])]
         if bad:
@@ -233,14 +281,29 @@ class PortSlave(Fmi2Slave):
         except Diverged as exc:
             self._fail(f"step at t = {current_time!r} discarded: {exc}", Fmi2Status.discard)
             return False
+        except Exception as exc:  # a bug or a library error: the step did not happen
+            self._fail(f"step at t = {current_time!r} failed: {exc!r}")
+            return False
         return True
 
     # ------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> dict[str, Any]:
-        return {"v": dict(self.v), "initialized": self.initialized,
-                "internal": encode(self.internal_state())}
+        try:
+            return {"v": dict(self.v), "initialized": self.initialized,
+                    "internal": encode(self.internal_state())}
+        except BaseException:
+            self._park_references()
+            raise
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        try:
+            self._restore(state)
+        except BaseException as exc:
+            self._fail(f"cannot restore the FMU state: {exc!r}")
+            self._park_references()
+            raise
+
+    def _restore(self, state: dict[str, Any]) -> None:
         self.v = dict(state["v"])
         self.initialized = state["initialized"]
         if self.initialized:

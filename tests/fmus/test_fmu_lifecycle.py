@@ -1,0 +1,163 @@
+"""Reset, several instances, FMU state get/set/serialize, and the error cases (issue 4)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+pytestmark = pytest.mark.fmu
+H = 0.05
+
+# per FMU: start values and inputs that make every internal state move
+CASES = {
+    "RemusPlant": ({"model": "6dof", "nu0": [1.5, 0, 0, 0, 0, 0]},
+                   {"rudder": 0.1, "stern_plane": 0.05, "propeller_rpm": 1500.0,
+                    "current_ned": [0.2, 0.1, 0.0]}),
+    "RemusFossenPlant": ({"nu0": [1.5, 0, 0, 0, 0, 0]},
+                         {"rudder": 0.1, "stern_plane": 0.05, "propeller_rpm": 1200.0}),
+    "RbfSmcController": ({"mode": "paper_steering"},
+                         {"eta": [0.5, -0.2, 0, 0, 0, 0], "eta_d": [1.0, 0.3, 0, 0, 0, 0]}),
+    "PidController": ({"mode": "auv_6dof"},
+                      {"eta": [0, 0, 1.0, 0, 0, 0.2], "eta_d": [0, 0, 3.0, 0, 0, 0.5],
+                       "nu": [1.4, 0, 0, 0, 0, 0], "u_d": 1.5}),
+    "Reference": ({"trajectory": "circle"}, {}),
+    "OceanCurrent": ({"model": "gauss_markov", "speed_time_constant": 1.0,
+                      "direction_time_constant": 1.0, "seed": 3}, {}),
+}
+
+
+def run(inst, n, inputs):
+    rows = []
+    for _ in range(n):
+        inst.step(H, inputs)
+        rows.append(list(inst.outputs().values()))
+    return np.array(rows)
+
+
+def test_cases_cover_every_fmu(fmu_paths):
+    assert set(CASES) == set(fmu_paths)
+
+
+@pytest.mark.parametrize("model", sorted(CASES))
+def test_state_get_set_and_serialize_restore_exactly(make, model):
+    start, inputs = CASES[model]
+    inst = make(model, **start)
+    run(inst, 5, inputs)
+    t1 = inst.t
+    saved = inst.slave.getFMUstate()
+    blob = inst.slave.serializeFMUstate(saved)
+    first = run(inst, 6, inputs)
+    assert np.ptp(first, axis=0).max() > 0  # the outputs do change after t1
+    inst.slave.setFMUstate(saved)
+    inst.t = t1
+    again = run(inst, 6, inputs)
+    np.testing.assert_array_equal(again, first)
+    # serialised, restored into another instance of the same FMU
+    other = make(model, instance="other", **start)
+    other.slave.setFMUstate(other.slave.deSerializeFMUstate(blob))
+    other.t = t1
+    np.testing.assert_array_equal(run(other, 6, inputs), first)
+    inst.slave.freeFMUstate(saved)
+
+
+@pytest.mark.parametrize("model", sorted(CASES))
+def test_reset_gives_a_fresh_instance(make, model):
+    start, inputs = CASES[model]
+    inst = make(model, **start)
+    first = run(inst, 4, inputs)
+    inst.reset()
+    inst.initialize(start)
+    np.testing.assert_array_equal(run(inst, 4, inputs), first)
+
+
+def test_several_instances_interleaved_run_independently(make):
+    alone = {}
+    for model in ("6dof", "paper_diving"):
+        i = make("RemusPlant", instance=f"alone_{model}", model=model,
+                 nu0=[1.5, 0, 0.1, 0, 0.05, 0])
+        alone[model] = run(i, 5, {"tau_ext": [1, 2, 3, 0, 0.5, 0.2], "stern_plane": 0.05})
+    a = make("RemusPlant", instance="a", model="6dof", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
+    b = make("RemusPlant", instance="b", model="paper_diving", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
+    ra, rb = [], []
+    for _ in range(5):
+        for inst, rows in ((a, ra), (b, rb)):
+            inst.step(H, {"tau_ext": [1, 2, 3, 0, 0.5, 0.2], "stern_plane": 0.05})
+            rows.append(list(inst.outputs().values()))
+    np.testing.assert_array_equal(np.array(ra), alone["6dof"])
+    np.testing.assert_array_equal(np.array(rb), alone["paper_diving"])
+    assert not np.array_equal(alone["6dof"], alone["paper_diving"])
+
+
+# ------------------------------------------------------------------ errors
+def init_failure(make, model, /, **start):
+    """Initialise with impossible parameters: the error is logged at fmi2Error, and every
+    doStep is refused (fmi2Discard) with the same reason. fmi2ExitInitializationMode
+    itself returns fmi2OK: pythonfmu 0.7.0 has no other status for it than fmi2Fatal,
+    whose clean-up corrupts the heap (see fmus/base.py)."""
+    inst = make(model, **start)
+    errors = [m for status, _, m in inst.messages if status == 3]
+    assert len(errors) == 1 and errors[0].startswith("inst: initialization failed: ")
+    with pytest.raises(FMICallException) as exc:
+        inst.slave.doStep(0.0, H)
+    assert exc.value.status == 2  # fmi2Discard
+    assert "refused: initialization failed" in inst.messages[-1][2]
+    return errors[0]
+
+
+@pytest.mark.parametrize("model, start, text", [
+    ("RemusPlant", {"m": math.nan}, "parameter m = nan is not finite"),
+    ("RemusPlant", {"m": -30.0}, "parameter m = -30.0 is below its minimum 0.0"),
+    ("RemusPlant", {"model": "7dof"}, "parameter model = '7dof' is not one of"),
+    ("RemusPlant", {"parameter_set": "nope"}, "unknown parameter set 'nope'"),
+    ("RemusPlant", {"substeps": 0}, "parameter substeps = 0 is below its minimum 1"),
+    ("RemusFossenPlant", {"length": -1.6}, "length: must be > 0, got -1.6"),
+    ("RbfSmcController", {"Gamma": [-5.0, -1, -1, -1, -1, -1]},
+     "parameter Gamma[1] = -5.0 is below its minimum -1.0"),
+    ("RbfSmcController", {"Kv": [math.nan] * 6}, "parameter Kv[1] = nan is not finite"),
+    ("PidController", {"Kp": [-0.5, -1, -1, -1, -1, -1]},
+     "parameter Kp[1] = -0.5 is negative"),
+    ("Reference", {"radius": -3.0}, "parameter radius = -3.0 is below its minimum 0.0"),
+    ("OceanCurrent", {"model": "gauss_markov", "speed": 2.0, "max_speed": 1.0},
+     "max_speed (1.0) must be >= mean_speed (2.0)"),
+])
+def test_impossible_parameter_fails_initialisation_with_a_message(make, model, start, text):
+    log = init_failure(make, model, **start)
+    assert text in log
+    assert "initialization failed" in log
+
+
+def test_nan_input_refuses_the_step_and_keeps_the_state(make):
+    inst = make("RemusPlant", model="paper_diving", nu0=[0, 0, 0.2, 0, 0.1, 0])
+    ref = make("RemusPlant", instance="ref", model="paper_diving", nu0=[0, 0, 0.2, 0, 0.1, 0])
+    inst.set(tau_ext=[0, 0, math.nan, 0, 0, 0])
+    with pytest.raises(FMICallException) as exc:
+        inst.slave.doStep(0.0, H)
+    assert exc.value.status == 2  # fmi2Discard
+    assert "non-finite input tau_ext[3] = nan" in inst.log_text()
+    inst.set(tau_ext=[0] * 6)
+    inst.step(H)
+    ref.step(H)
+    np.testing.assert_array_equal(inst.get("eta"), ref.get("eta"))
+
+
+def test_diverging_state_is_discarded_with_a_message(make):
+    inst = make("RemusPlant", model="paper_steering", divergence_limit=50.0)
+    inst.set(tau_ext=[1e6, 0, 0, 0, 0, 0])
+    eta_before = inst.get("eta")
+    with pytest.raises(FMICallException) as exc:
+        inst.slave.doStep(0.0, 1.0)
+    assert exc.value.status == 2
+    assert "exceeds divergence_limit = 50.0" in inst.log_text()
+    np.testing.assert_array_equal(inst.get("eta"), eta_before)
+
+
+def test_library_failure_in_a_step_is_discarded_with_its_message(make):
+    # Fossen's plant refuses a substep above 0.25 s (its 0.1 s fin lag)
+    inst = make("RemusFossenPlant", substeps=1)
+    with pytest.raises(FMICallException) as exc:
+        inst.slave.doStep(0.0, 1.0)
+    assert exc.value.status == 2
+    assert "exceeds 0.25 s" in inst.log_text()
