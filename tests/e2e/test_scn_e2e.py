@@ -164,3 +164,12 @@ def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
     assert 1 < data.shape[0] < 10001
     meta = json.loads((tmp_path / "run.json").read_text())
     assert meta["status"] == "interrupted" and meta["rows"] == data.shape[0]
+
+
+SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_scenario_validates_against_the_real_fmus(fmu_dir, name, capsys):
+    assert main(["validate", str(SCENARIOS / f"{name}.toml"), "--fmu-dir", str(fmu_dir)]) == 0
+    assert ": OK: " in capsys.readouterr().out
