@@ -1,0 +1,29 @@
+"""`remus-cosim build --out DIR [--only NAMES]` (scenarios/cli.py calls fmus.build.cli_build)."""
+
+from __future__ import annotations
+
+import pytest
+
+from fmus.build import available_models
+from scenarios.cli import main
+
+pytestmark = pytest.mark.fmu
+
+
+def test_build_writes_every_fmu(tmp_path, capsys):
+    assert main(["build", "--out", str(tmp_path)]) == 0
+    assert sorted(p.stem for p in tmp_path.glob("*.fmu")) == sorted(available_models())
+    assert not list(tmp_path.glob("*.part"))
+    assert "built" in capsys.readouterr().err
+
+
+def test_build_only_some(tmp_path):
+    assert main(["build", "--out", str(tmp_path), "--only", "OceanCurrent", "Reference"]) == 0
+    assert sorted(p.name for p in tmp_path.glob("*.fmu")) == ["OceanCurrent.fmu",
+                                                               "Reference.fmu"]
+
+
+def test_build_unknown_name_is_a_user_error(tmp_path, capsys):
+    assert main(["build", "--out", str(tmp_path), "--only", "Nope"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown FMU(s) Nope" in err and "RemusPlant" in err
