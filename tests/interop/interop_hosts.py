@@ -235,8 +235,30 @@ def read_ecos_csv(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
+def _modules_loaded_by_fmus(scenario_file: str, fmu_dir: str, n: int) -> list[str]:
+    """Top-level modules that the scenario's FMUs import when they run ``n`` steps.
+
+    What an FMU imports is what a C host's interpreter must finalise again:
+    scipy there crashes ``Py_FinalizeEx`` (see docs/interop.md).
+    """
+    from scenarios.schema import load_scenario
+
+    sc = load_scenario(scenario_file, fmu_dir=fmu_dir)
+    before = {m.split(".")[0] for m in sys.modules}
+    b, sim = sc.binding, sc.simulation
+    names = [f"{c}.{v}" for c, iface in b.interfaces.items() for v in iface.names("output")
+             if iface.variables[v].type == "Real"][:1]
+    conns = [(c.src, c.src_var, c.dst, c.dst_var) for c in b.connections]
+    reference_jacobi({c: str(p) for c, p in b.fmus.items()}, b.starts, conns, sim.step, n,
+                     names, t0=sim.start)
+    return sorted({m.split(".")[0] for m in sys.modules} - before)
+
+
 def _main(argv: list[str]) -> int:
     host, system, n, out, *names = argv
+    if host == "modules":
+        np.savez(out, modules=np.array(_modules_loaded_by_fmus(system, names[0], int(n))))
+        return 0
     n = int(n)
     if host == "libcosim-osp":
         result = _libcosim(system, n, names, osp=True)

@@ -8,13 +8,16 @@ trajectories agree to 1e-9 relative to each signal's scale (``atol = 1e-9
 max(1, max|y|)``: forces reach 1e2 N, where a few ulps are 1e-13), and the
 ``ecos`` CSV to its printed precision (6 decimals).
 
-To stay in the test budget every scenario runs its first ``HORIZON`` s;
-any difference in algorithm, time grid or start-up would show from the
-first steps on.
+To stay in the test budget every scenario runs only its first seconds
+(``SCENARIOS``); a difference in algorithm, time grid or start-up shows
+from the first steps on. Known differences are listed in ``KNOWN`` with
+their cause, as strict expected failures.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import interop_hosts as hosts
@@ -27,17 +30,48 @@ from scenarios.export import embedded_python_env, export_notes, export_ssp
 pytestmark = pytest.mark.interop
 
 ROOT = hosts.HERE.parents[2]
-HORIZON = 10.0  # s
-SCENARIOS = ["paper_diving"]
+# scenario -> simulated horizon, s (the 6-DOF one past its set-point step at 10 s)
+SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_diving": 10.0}
+
+_GRID = ("Reference switches its step set-point on `t >= step_time` with the exact float "
+         "time; Ecos forms time as t += h, so at k = 1000 it passes 9.99999999999998 s and the "
+         "step comes one communication step later than in our master and libcosim (exact "
+         "10.0). Fix on the FMU side: snap communication times to whole ns in fmus/base.py "
+         "(round(t * 1e9) / 1e9), or compare with a 1 ns tolerance in controller/reference.py.")
+_SCIPY = ("the FMUs import scipy in the paper modes (plant/paper_models.py -> "
+          "plant/integrators.py imports scipy.integrate at module level); scipy's _uarray "
+          "extension corrupts the heap in Py_FinalizeEx, which pythonfmu 0.7.0 runs when a C "
+          "host unloads the FMU (same as PyO3 issue 1261, uarray PR 271). Fix: import scipy "
+          "lazily, inside solve_ivp_reference (measured: then 18/18 clean exits).")
+_SCIPY_EXIT = ("random SIGSEGV/SIGABRT at exit of the ecos CLI, after the CSV is complete "
+               "(checked above): " + _SCIPY)
+# (scenario, check) -> (why it fails today, strict). Strict: when the cause is fixed the
+# test passes, pytest reports XPASS as a failure, and the entry must go. The exit crash
+# is heap corruption, random from run to run, so only its deterministic cause (scipy
+# imported by the FMUs) is strict.
+KNOWN = {
+    ("remus6dof_depth_heading", "ecospy"): (_GRID, True),
+    ("remus6dof_depth_heading", "ecos-cli"): (_GRID, True),
+    ("paper_steering", "no-scipy"): (_SCIPY, True),
+    ("paper_diving", "no-scipy"): (_SCIPY, True),
+    ("paper_steering", "ecos-exit"): (_SCIPY_EXIT, False),
+    ("paper_diving", "ecos-exit"): (_SCIPY_EXIT, False),
+}
 
 
-@pytest.fixture(scope="module", params=SCENARIOS)
+def _known(request, scenario: str, check: str) -> None:
+    reason, strict = KNOWN.get((scenario, check), (None, True))
+    request.applymarker(pytest.mark.xfail(reason is not None, reason=reason or "",
+                                          strict=strict))
+
+
+@pytest.fixture(scope="module", params=list(SCENARIOS))
 def runs(request, real_fmu_dir, tmp_path_factory):
     from scenarios.schema import load_scenario
 
     name = request.param
     sc = load_scenario(ROOT / "scenarios" / f"{name}.toml",
-                       overrides=[f"simulation.stop={HORIZON}"], fmu_dir=real_fmu_dir)
+                       overrides=[f"simulation.stop={SCENARIOS[name]}"], fmu_dir=real_fmu_dir)
     assert export_notes(sc) == [], export_notes(sc)
     tmp = tmp_path_factory.mktemp(name)
     ssp = export_ssp(sc, tmp / f"{name}.ssp")
@@ -65,7 +99,8 @@ def _scale(y) -> float:
 
 
 @pytest.mark.parametrize("host", ["libcosim-osp", "libcosim-ssp", "ecospy"])
-def test_same_trajectories_as_our_master(runs, host):
+def test_same_trajectories_as_our_master(runs, host, request):
+    _known(request, runs["name"], host)
     ref, got = runs["master"], runs[host]
     assert got["_status"] == 0, got["_stderr"]
     n = runs["scenario"].simulation.n_steps
@@ -83,7 +118,8 @@ def test_same_trajectories_as_our_master(runs, host):
     assert len(moving) >= 4  # a closed loop that does something
 
 
-def test_ecos_command_line_output(runs):
+def test_ecos_command_line_output(runs, request):
+    _known(request, runs["name"], "ecos-cli")
     proc, csv_path = runs["ecos-cli"]
     assert csv_path.exists(), f"status {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
     got = hosts.read_ecos_csv(csv_path)
@@ -99,12 +135,21 @@ def test_ecos_command_line_output(runs):
     assert compared >= 10
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the FMUs import scipy (plant/integrators.py imports scipy.integrate at module level); "
-    "scipy's _uarray extension corrupts the heap in Py_FinalizeEx, which pythonfmu 0.7.0 runs "
-    "when a C host unloads the FMU (same as PyO3 issue 1261, uarray PR 271). The results "
-    "file is complete (test above); the exit is SIGSEGV. Fix: import scipy lazily, inside the "
-    "function that needs it. The toy FMUs (numpy only) exit cleanly."))
-def test_ecos_command_line_exits_cleanly(runs):
+def test_ecos_command_line_exits_cleanly(runs, request):
+    _known(request, runs["name"], "ecos-exit")
     proc, _ = runs["ecos-cli"]
     assert proc.returncode == 0, f"status {proc.returncode}"
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_fmus_import_no_scipy(scenario, real_fmu_dir, tmp_path, request):
+    """What the FMUs import, a C host's interpreter must finalise again: no scipy there."""
+    _known(request, scenario, "no-scipy")
+    out = tmp_path / "modules.npz"
+    proc = subprocess.run([sys.executable, str(hosts.HERE), "modules",
+                           str(ROOT / "scenarios" / f"{scenario}.toml"), "3", str(out),
+                           str(real_fmu_dir)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    modules = set(np.load(out)["modules"].tolist())
+    assert any(m.startswith("remus_") for m in modules)  # the FMU bundles did load
+    assert "scipy" not in modules
