@@ -177,19 +177,24 @@ class ComputedTorque:
         n = len(self.channels)
         return ControllerState(W=np.zeros((n, 0)), z=np.zeros(n), filt=np.zeros(n), k=0)
 
-    def step(self, state: ControllerState, meas: Measurement, ref: Reference, t: float,
-             h: float) -> tuple[ControllerState, ControllerOutputs]:
-        idx = list(self.channels)
-        sig = channel_signals(self.mode, self.channels, meas, ref)
-        eta, nu = meas.eta[idx], meas.nu[idx]
-        a = sig.x_d_ddot + self.Kd * sig.de + self.Kp * sig.e
+    def inverse_dynamics(self, eta: np.ndarray, nu: np.ndarray, a: np.ndarray):
+        """(tau, n) with tau = M J^-1 (a - Jdot nu) + n, n = C(nu) nu + D(nu) nu + G(eta):
+        the generalised force that gives eta_ddot = a on the nominal model (channel
+        coordinates)."""
         J = self.model.J(eta)
         # Jdot nu by a directional difference along eta_dot = J nu (J depends on eta only)
         d = 1e-6
         Jdot = (self.model.J(eta + d * (J @ nu)) - J) / d
         nu_dot = np.linalg.solve(J, a - Jdot @ nu)
         n_term = self.model.C(nu) @ nu + self.model.D(nu) @ nu + self.model.G(eta)
-        tau_raw = self.model.M() @ nu_dot + n_term
+        return self.model.M() @ nu_dot + n_term, n_term
+
+    def step(self, state: ControllerState, meas: Measurement, ref: Reference, t: float,
+             h: float) -> tuple[ControllerState, ControllerOutputs]:
+        idx = list(self.channels)
+        sig = channel_signals(self.mode, self.channels, meas, ref)
+        a = sig.x_d_ddot + self.Kd * sig.de + self.Kp * sig.e
+        tau_raw, n_term = self.inverse_dynamics(meas.eta[idx], meas.nu[idx], a)
         lo, hi = (None, None) if self.tau_max is None else (-self.tau_max, self.tau_max)
         tau, _ = saturate(tau_raw, lo, hi)
         s = sig.de + self.Kp / np.where(self.Kd > 0, self.Kd, 1.0) * sig.e
@@ -197,6 +202,24 @@ class ComputedTorque:
                               k=state.k + 1)
         return new, assemble_outputs(self.mode, self.channels, tau, s, n_term, 0.0, meas, sig,
                                      None)
+
+
+def paper_f(mode: str, meas: Measurement, ref: Reference, Lambda=2.0, params=None) -> np.ndarray:
+    """The paper's unknown function f(x) of eq. (14), what f_hat estimates (Figs. 6, 10).
+
+    f = M eta_r_ddot + C eta_r_dot + D eta_r_dot + G with eta_r_dot = eta_d_dot + Lambda e,
+    taken here as the force that gives eta_ddot = eta_d_ddot + Lambda de on the paper model
+    of the mode (``params``: default prestero2001), so that M sdot = f - tau and the ideal
+    network output is f. Returns a 6-vector with f in the mode's channel slots.
+    """
+    ct = ComputedTorque(mode=mode, params=params)
+    idx = list(ct.channels)
+    sig = channel_signals(mode, ct.channels, meas, ref)
+    lam = per_channel("Lambda", Lambda, len(idx), positive=True)
+    f, _ = ct.inverse_dynamics(meas.eta[idx], meas.nu[idx], sig.x_d_ddot + lam * sig.de)
+    out = np.zeros(6)
+    out[idx] = f
+    return out
 
 
 CONTROLLERS = ("rbf_smc", "pd", "pid", "smc", "computed_torque")

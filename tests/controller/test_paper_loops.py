@@ -48,3 +48,19 @@ def test_computed_torque_with_a_wrong_model_copy_leaves_an_offset():
     r = diving_run(ct, t_end=10.0)
     # M J^-1 Kp e balances the 5 N model error: e = 5 / ((m - Z_wdot) Kp)
     assert abs(r["z_end"]) == pytest.approx(5.0 / ((p.m - p.Z_wdot) * 4.0), rel=0.05)
+
+
+def test_paper_f_at_rest_is_the_restoring_force_the_loop_supplies():
+    from controller.api import Measurement, Reference
+    from controller.baselines import paper_f
+
+    p = load_parameter_set()
+    f = paper_f("paper_diving", Measurement(np.zeros(6), np.zeros(6), np.zeros(6)),
+                Reference(np.zeros(6)))
+    # eq. 6 at rest: f = G(0) = [B - W, -(B x_b - W x_g)]
+    np.testing.assert_allclose(f[[2, 4]], [p.B - p.W, -(p.B * p.x_b - p.W * p.x_g)])
+    r = diving_run(preset("paper_diving"), t_end=10.0)
+    last = r["t"] >= 9.0
+    # the settled loop delivers f on average (f_hat plus the chattering sgn term)
+    assert np.mean(r["tau"][last, 2]) == pytest.approx(f[2], abs=0.05)
+    assert 0.8 * f[2] < r["f_hat"][-1, 2] < 1.0 * f[2]
