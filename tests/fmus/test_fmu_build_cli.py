@@ -27,3 +27,11 @@ def test_build_unknown_name_is_a_user_error(tmp_path, capsys):
     assert main(["build", "--out", str(tmp_path), "--only", "Nope"]) == 2
     err = capsys.readouterr().err
     assert "unknown FMU(s) Nope" in err and "RemusPlant" in err
+
+
+def test_docs_port_tables_are_current():
+    from fmus.build import BEGIN, END, FMUS_DOC, ports_markdown
+
+    text = FMUS_DOC.read_text()
+    section = BEGIN + text.split(BEGIN, 1)[1].split(END, 1)[0] + END
+    assert section == ports_markdown(), "run: python -m fmus.build --ports-doc"
