@@ -43,6 +43,18 @@ _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
+def grid_time(t: float) -> float:
+    """t rounded to whole nanoseconds.
+
+    Importers form communication times differently (libcosim from integer ns,
+    Ecos and many masters by adding h, fmpy-based masters from t0 + k h), so
+    the same grid point arrives as 10.0 or 9.99999999999998. Time-dependent
+    outputs (a step at 10 s, a schedule row) are evaluated at the snapped
+    time, so every importer switches at the same step.
+    """
+    return round(t * 1e9) / 1e9
+
+
 class ParameterProblem(ValueError):
     """An impossible parameter; the message names the variable and its value."""
 
@@ -236,7 +248,7 @@ class PortSlave(Fmi2Slave):
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
-        self.start_time = float(start_time)  # cannot raise
+        self.start_time = grid_time(float(start_time))  # cannot raise
 
     def _park_references(self) -> None:
         _PARKED.extend((type(self), self, self.log_queue))
@@ -277,7 +289,7 @@ class PortSlave(Fmi2Slave):
                        + ", ".join(bad), Fmi2Status.discard)
             return False
         try:
-            self.step(current_time, step_size)
+            self.step(grid_time(current_time), step_size)
         except Diverged as exc:
             self._fail(f"step at t = {current_time!r} discarded: {exc}", Fmi2Status.discard)
             return False

@@ -13,7 +13,7 @@ from dataclasses import replace
 
 from plant.current import ConstantCurrent, GaussMarkovCurrent, ScheduledCurrent
 
-from ..base import PortSlave
+from ..base import PortSlave, grid_time
 from ..ports import NED_LABELS, Port, vector
 
 MODELS = ("constant", "gauss_markov", "schedule")
@@ -106,7 +106,7 @@ interpolated ("linear").</li></ul>
                          current_direction=self.state.direction)
 
     def step(self, t: float, h: float) -> None:
-        self.state, c = self.model.step(self.state, h, t_new=t + h)
+        self.state, c = self.model.step(self.state, h, t_new=grid_time(t + h))
         self.write(c)
 
     def internal_state(self) -> dict:

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.guidance import CircleLos, LineLos
+from controller.guidance import CircleLos, LineLos, WaypointLos
 from controller.reference import TRAJECTORIES, make_reference
 
-from ..base import Diverged, ParameterProblem, PortSlave
+from ..base import Diverged, ParameterProblem, PortSlave, grid_time
 from ..ports import ETA_DDOT_UNITS, ETA_DOT_UNITS, ETA_LABELS, ETA_UNITS, Port, vector
 
 N_STEPS = 4  # step set-points offered as parameters
@@ -44,7 +44,8 @@ class Reference(PortSlave):
 <li>constant: eta_d = const_eta_d; step: set-points step{k}_eta_d from step_time[k], each
 jump blended by the quintic 10 s^3 - 15 s^4 + 6 s^5 over rise_time (0: a true step).</li>
 <li>waypoints: rest-to-rest minimum-jerk legs through the first wp_count points.</li>
-<li>los_circle / los_line: psi_d from line-of-sight guidance on the measured position
+<li>los_circle / los_line / los_waypoints (legs through the first wp_count points,
+switching within accept_radius): psi_d from line-of-sight guidance on the measured position
 (input eta), <code>psi_d = alpha - atan(y_e / lookahead)</code>, depth z_d, speed u_d.</li>
 </ul>
 <p>Derivatives are analytic. The outputs after doStep(t, h) are the reference at t + h.</p>
@@ -95,6 +96,9 @@ jump blended by the quintic 10 s^3 - 15 s^4 + 6 s^5 over rise_time (0: a true st
              start=4.0, min=0.0),
         Port("direction", "parameter", "los_circle direction: +1 angle increasing (the paper's "
              "circle), -1 the other way", type="Integer", start=1, min=-1, max=1),
+        Port("accept_radius", "parameter", "los_waypoints: switch to the next leg within this "
+             "distance of the leg's end (or past it)", unit="m",
+             start=WaypointLos(((0.0, 0.0), (1.0, 0.0))).accept_radius, min=0.0),
     )
 
     def make_trajectory(self):
@@ -128,23 +132,43 @@ jump blended by the quintic 10 s^3 - 15 s^4 + 6 s^5 over rise_time (0: a true st
         if name == "los_circle":
             los = CircleLos(centre=centre, radius=v["radius"], direction=v["direction"],
                             lookahead=v["lookahead"])
-        else:
+        elif name == "los_line":
             los = LineLos(tuple(pts[0, :2]), tuple(pts[1, :2]), v["lookahead"])
+        elif name == "los_waypoints":
+            los = WaypointLos(tuple(map(tuple, pts[:, :2])), lookahead=v["lookahead"],
+                              accept_radius=v["accept_radius"])
+        else:  # a shape the library added and this FMU does not map yet
+            raise ParameterProblem(f"parameter trajectory = {name!r} is not supported by "
+                                   "this FMU version")
         return make_reference(name, los=los, z_d=v["z_d"], u_d=1.5 if u is None else u)
 
     def setup(self) -> None:
         self.traj = self.make_trajectory()
+        # stateful shapes (los_waypoints: the active leg) step their state
+        self.ref_state = self.traj.initial_state() if hasattr(self.traj, "initial_state") \
+            else None
         self.write(self.start_time)
 
     def write(self, t: float) -> None:
-        ref = self.traj.evaluate(t, self.vec("eta"))
+        if self.ref_state is None:
+            ref = self.traj.evaluate(t, self.vec("eta"))
+        else:
+            state, ref = self.traj.step(self.ref_state, t, self.vec("eta"))
         if self.v["trajectory"] == "waypoints" and self.v["u_d_set"] != AUTO:
             ref.u_d = self.v["u_d_set"]
         values = np.concatenate([ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, [ref.u_d]])
         if not np.all(np.isfinite(values)):
             raise Diverged(f"reference became non-finite at t = {t!r}")
+        if self.ref_state is not None:
+            self.ref_state = state
         self.set_outputs(eta_d=ref.eta_d, eta_d_dot=ref.eta_d_dot, eta_d_ddot=ref.eta_d_ddot,
                          u_d=ref.u_d)
 
     def step(self, t: float, h: float) -> None:
-        self.write(t + h)
+        self.write(grid_time(t + h))
+
+    def internal_state(self) -> dict:
+        return {"ref_state": self.ref_state}
+
+    def restore_internal_state(self, state: dict) -> None:
+        self.ref_state = state["ref_state"]

@@ -238,3 +238,15 @@ def test_ocean_current_equals_library(make, fmu_params, lib):
         assert inst.get("current_speed") == pytest.approx(state.speed, abs=1e-12)
         seen.append(c)
     assert fmu_params["model"] == "constant" or np.ptp(np.array(seen)[:, 0]) > 0
+
+
+def test_reference_switches_on_the_nanosecond_grid(make):
+    # Ecos adds h: the 1000th point of a 0.01 s grid arrives as 9.99999999999998
+    t = 0.0
+    for _ in range(999):
+        t += 0.01
+    assert t + 0.01 < 10.0
+    inst = make("Reference", trajectory="step", step_count=2, step_time=[0, 10.0, 20, 30],
+                step2_eta_d=[0, 0, 5.0, 0, 0, 0])
+    inst.slave.doStep(t, 0.01)
+    assert inst.get("eta_d")[2] == 5.0
