@@ -236,8 +236,12 @@ class FmuSlave:
             self._wrap("fmi2Terminate", self._fmu.terminate)
 
     def free(self) -> None:
+        # fmi2FreeInstance only: the shared library stays loaded. Unloading a
+        # pythonfmu library (fmpy's freeInstance does dlclose) while the
+        # interpreter still holds objects made through it corrupted the heap at
+        # process exit in 4 of 6 CLI runs here ("corrupted double-linked list").
         if self.state in ("instantiated", "error"):
-            self._fmu.freeInstance()
+            self._fmu.fmi2FreeInstance(self._fmu.component)
         self.state = "freed"
 
 
@@ -633,26 +637,58 @@ def _failed_call(e: BaseException) -> str:
 
 
 class FmuSet:
-    """Extracts each FMU once into a temporary folder; removes them on close."""
+    """Where the FMUs are unzipped for a run.
 
-    def __init__(self):
+    By default each FMU is extracted once into a cache folder keyed by the
+    hash of the .fmu file (``$REMUS_COSIM_CACHE``, else
+    ``$XDG_CACHE_HOME/remus-cosim/fmus``, else ``~/.cache/remus-cosim/fmus``),
+    so Python's bytecode cache of the bundled sources survives between runs
+    (it saves ~0.7 s of compiling per run here). A rebuilt FMU has another
+    hash, hence a fresh folder. ``cache=False`` uses a temporary folder
+    removed by :meth:`close`.
+    """
+
+    def __init__(self, cache: bool = True):
+        import os
+
         self._dirs: dict[Path, Path] = {}
-        self._root = Path(tempfile.mkdtemp(prefix="remus-cosim-"))
+        self._tmp = Path(tempfile.mkdtemp(prefix="remus-cosim-"))
+        if cache:
+            base = os.environ.get("REMUS_COSIM_CACHE") or Path(
+                os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "remus-cosim" / "fmus"
+            self._cache: Path | None = Path(base)
+        else:
+            self._cache = None
 
     def unzip(self, fmu: Path) -> Path:
+        import hashlib
+
         from fmpy import extract
 
         fmu = Path(fmu).resolve()
         if fmu.is_dir():
             return fmu
-        if fmu not in self._dirs:
-            d = self._root / f"{len(self._dirs)}_{fmu.stem}"
+        if fmu in self._dirs:
+            return self._dirs[fmu]
+        if self._cache is None:
+            d = self._tmp / f"{len(self._dirs)}_{fmu.stem}"
             extract(str(fmu), str(d))
-            self._dirs[fmu] = d
-        return self._dirs[fmu]
+        else:
+            digest = hashlib.sha256(fmu.read_bytes()).hexdigest()[:16]
+            d = self._cache / f"{fmu.stem}-{digest}"
+            if not (d / "modelDescription.xml").exists():
+                self._cache.mkdir(parents=True, exist_ok=True)
+                staging = Path(tempfile.mkdtemp(prefix=f".{fmu.stem}-", dir=self._cache))
+                extract(str(fmu), str(staging))
+                try:
+                    staging.rename(d)  # atomic: a concurrent run may have won
+                except OSError:
+                    shutil.rmtree(staging, ignore_errors=True)
+        self._dirs[fmu] = d
+        return d
 
     def close(self) -> None:
-        shutil.rmtree(self._root, ignore_errors=True)
+        shutil.rmtree(self._tmp, ignore_errors=True)
 
 
 def master_for(scenario: Scenario, observers: Sequence[Observer] = (),
