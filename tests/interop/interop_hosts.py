@@ -43,7 +43,8 @@ def _libcosim(path: str, n: int, names: list[str], osp: bool) -> dict[str, np.nd
     log_output_level(CosimLogLevel.WARNING)
     ex = (CosimExecution.from_osp_config_file(path) if osp
           else CosimExecution.from_ssp_file(path))
-    obs = CosimObserver.create_time_series()
+    # the default time-series buffer keeps the last 10000 samples only
+    obs = CosimObserver.create_time_series(buffer_size=n + 2)
     ex.add_observer(obs)
     refs = {}
     for info in ex.slave_infos():

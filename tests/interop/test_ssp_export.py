@@ -74,6 +74,18 @@ def test_ssd_is_valid_ssp_1_0(archive):
         assert ssv.validate(etree.ElementTree(s)), ssv.error_log
 
 
+def test_fmpy_reads_the_archive(toy_ssp, toy_scenario):
+    """fmpy's own SSP reader (schema-validating) parses it to the same system."""
+    from fmpy.ssp.ssd import read_ssd
+
+    ssd = read_ssd(str(toy_ssp), validate=True)
+    assert [c.name for c in ssd.system.elements] == list(toy_scenario.components)
+    assert len(ssd.system.connections) == len(toy_scenario.binding.connections)
+    plant = ssd.system.elements[0]
+    assert plant.source == "resources/ToyPlant.fmu"
+    assert "eta[1]" in [c.name for c in plant.connectors]
+
+
 def test_osp_system_structure_is_valid_osp_is(archive):
     schema = _osp_is_schema()
     doc = etree.fromstring(archive["OspSystemStructure.xml"])
