@@ -197,11 +197,12 @@ class PortSlave(Fmi2Slave):
 
     def set_vec(self, base: str, values: Any) -> None:
         names = self._vectors[base]
-        values = np.asarray(values, dtype=float).reshape(-1)
-        if values.size != len(names):
-            raise ValueError(f"{base}: {values.size} values for {len(names)} ports")
-        for n, x in zip(names, values, strict=True):
-            self.v[n] = float(x)
+        xs = values.tolist() if isinstance(values, np.ndarray) else list(values)
+        if len(xs) != len(names):
+            raise ValueError(f"{base}: {len(xs)} values for {len(names)} ports")
+        v = self.v
+        for n, x in zip(names, xs, strict=True):
+            v[n] = float(x)
 
     def set_outputs(self, **values: Any) -> None:
         """Write outputs by name: vectors by their base name, scalars directly."""
