@@ -173,3 +173,19 @@ SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
 def test_every_shipped_scenario_validates_against_the_real_fmus(fmu_dir, name, capsys):
     assert main(["validate", str(SCENARIOS / f"{name}.toml"), "--fmu-dir", str(fmu_dir)]) == 0
     assert ": OK: " in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_ocean_current_fmu_equals_the_plant_start_value(run):
+    """The constant OceanCurrent component gives the same run as the start value."""
+    short = ("--set", "simulation.stop=30.0")
+    a = run("remus6dof_depth_heading", *short)
+    b = run("remus6dof_depth_heading_gauss_markov", *short, "--set", 'current.model="constant"')
+    cols_a, da = read_csv(a / "results.csv")
+    cols_b, db = read_csv(b / "results.csv")
+    _, cur = column(b, "current.current_ned[1]")
+    assert cur == pytest.approx(-0.3 * np.sqrt(0.5), abs=1e-15)
+    for name in ("plant.eta[3]", "plant.eta[6]", "plant.nu[1]", "plant.rudder_actual"):
+        x, y = da[:, 1 + cols_a.index(name)], db[:, 1 + cols_b.index(name)]
+        # the two spell 0.3 (cos, sin) 225 deg differently in the last bit only
+        assert np.max(np.abs(x - y)) < 1e-9, name
