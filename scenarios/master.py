@@ -35,6 +35,7 @@ preallocated matrix. Nothing is allocated or logged per step.
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import signal
 import sys
@@ -689,6 +690,56 @@ class FmuSet:
 
     def close(self) -> None:
         shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+class NullSlave:
+    """A component that does nothing, with a real FMU's interface.
+
+    For measuring the master's own cost: the same signal vector, inputs,
+    recording and loop as the real run, with every FMI call a no-op.
+    """
+
+    def __init__(self, name: str, interface: ModelInterface):
+        self.name, self.interface = name, interface
+
+    def instantiate(self, logger): ...
+    def setup_experiment(self, start, stop): ...
+    def set_values(self, values): ...
+    def enter_initialization_mode(self): ...
+    def exit_initialization_mode(self): ...
+    def prepare(self, inputs, u, outputs, y): ...
+    def set_inputs(self): ...
+    def get_outputs(self): ...
+    def do_step(self, t, h): ...
+    def terminate(self): ...
+    def free(self): ...
+
+
+def measure_overhead(scenario: Scenario, repeats: int = 3) -> dict[str, float]:
+    """The master's own cost for a bound scenario, with :class:`NullSlave` components.
+
+    Returns the best of ``repeats`` loop wall times (initialisation excluded)
+    and that time per component per step in microseconds (the figure that
+    ``remus-cosim bench`` compares with its 15 us target).
+    """
+    b = scenario.binding
+    sim = scenario.simulation
+    best = math.inf
+    for _ in range(repeats):
+        slaves = [NullSlave(n, b.interfaces[n]) for n in scenario.components]
+        m = Master(slaves, b.connections, start=sim.start, stop=sim.stop, step=sim.step,
+                   algorithm=sim.algorithm,
+                   step_multiples={n: c.step_multiple for n, c in scenario.components.items()},
+                   starts=b.starts, events=b.events, outputs=b.outputs,
+                   record_every=scenario.outputs.every)
+        m.initialize()
+        t0 = _time.perf_counter()
+        m._loop()
+        best = min(best, _time.perf_counter() - t0)
+        m._shutdown()
+    n = len(scenario.components) * sim.n_steps
+    return {"loop_wall_s": best, "us_per_component_step": best / n * 1e6,
+            "components": len(scenario.components), "steps": sim.n_steps}
 
 
 def master_for(scenario: Scenario, observers: Sequence[Observer] = (),

@@ -136,3 +136,12 @@ def test_extends_merges_tables_and_replaces_arrays(tmp_path, fmu_dir):
     assert sc.components["controller"].fmu == "RbfSmcController"
     assert sc.binding.starts["controller"]["Gamma"] == 100.0
     assert len(sc.connections) == 3
+
+
+def test_measure_overhead_runs_the_scenario_loop_with_null_components(tmp_path, fmu_dir):
+    from scenarios.master import measure_overhead
+
+    sc = load_scenario(write(tmp_path, "ok.toml", BASE), fmu_dir=fmu_dir)
+    m = measure_overhead(sc, repeats=1)
+    assert m["components"] == 3 and m["steps"] == 100
+    assert m["us_per_component_step"] == pytest.approx(m["loop_wall_s"] / 300 * 1e6)
