@@ -189,3 +189,15 @@ def test_ocean_current_fmu_equals_the_plant_start_value(run):
         x, y = da[:, 1 + cols_a.index(name)], db[:, 1 + cols_b.index(name)]
         # the two spell 0.3 (cos, sin) 225 deg differently in the last bit only
         assert np.max(np.abs(x - y)) < 1e-9, name
+
+
+def test_report_compares_runs_on_one_page(run, tmp_path, capsys):
+    a, b = run("paper_diving"), run("paper_diving_pd")
+    assert main(["plot", str(b)]) == 0
+    out = tmp_path / "report.html"
+    assert main(["report", str(a), str(b), "--out", str(out)]) == 0
+    page = out.read_text()
+    assert "paper_diving (" in page and "paper_diving_pd (" in page
+    assert "errors / depth_z / rms" in page and "settling / depth_z / settling_time" in page
+    assert page.count("data:image/png;base64,") == 4  # the PD run's Figs. 8-11
+    assert main(["report", str(tmp_path), "--out", str(out)]) == 2
