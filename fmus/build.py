@@ -57,6 +57,8 @@ MODELS: dict[str, ModelSpec] = {s.name: s for s in (
     ModelSpec("RemusFossenPlant", "fossen_plant", ("plant",), ("plant_base",)),
     ModelSpec("RbfSmcController", "rbf_smc", ("plant", "controller"), ("controller_base",)),
     ModelSpec("PidController", "pid", ("plant", "controller"), ("controller_base",)),
+    ModelSpec("ComputedTorqueController", "computed_torque", ("plant", "controller"),
+              ("controller_base",)),
 )}
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.rbf import paper_centres
+from controller.rbf import RBF_INPUTS, paper_centres
 from controller.rbf_smc import LEAKAGES, PRESETS, ROBUST_TERMS, RbfSmc
 
 from ..base import ParameterProblem
@@ -77,6 +77,14 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
              f"rows; -1: the mode preset ({_spans()})", unit="1", start=PRESET, min=PRESET),
         Port("widths", "parameter", "Gaussian width b of every node; -1: the mode preset "
              f"({_preset_text('widths')})", unit="1", start=PRESET, min=PRESET),
+        Port("rbf_input", "parameter", 'Network input per channel: "e_de" = [e_i, de_i] '
+             '(paper Sec. 3.2, the presets), "full" = [e_i, de_i, eta_d_i, deta_d_i, '
+             'ddeta_d_i] / rbf_input_scale (paper Sec. 4); centres then get 5 equal rows',
+             type="String", start="e_de", choices=RBF_INPUTS),
+        *vector("rbf_input_scale", "parameter",
+                ("e", "de", "eta_d", "eta_d_dot", "eta_d_ddot"), "1",
+                'Divisor of each network input with rbf_input = "full" (e.g. the reference '
+                "amplitudes)", start=1.0, min=0.0),
         Port("robust", "parameter", "Robust term shape: preset, " + ", ".join(ROBUST_TERMS),
              type="String", start="preset", choices=("preset", *ROBUST_TERMS)),
         Port("phi", "parameter", "Boundary-layer width of sat/tanh (units of s); -1: preset",
@@ -103,12 +111,21 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
             else v["centre_span"]
         if v["centre_span"] < 0 and v["centre_span"] != PRESET:
             raise ParameterProblem(f"parameter centre_span = {v['centre_span']!r} is negative")
-        if v["n_nodes"] == 0 and v["centre_span"] == PRESET:
+        full = v["rbf_input"] == "full"
+        rows = 5 if full else 2
+        if v["n_nodes"] == 0 and v["centre_span"] == PRESET and not full:
             kw["centres"] = base.centres  # exactly the preset's
         elif n > 1:
-            kw["centres"] = paper_centres(np.linspace(-span, span, n))
+            kw["centres"] = paper_centres(np.linspace(-span, span, n), rows)
         else:
-            kw["centres"] = paper_centres(np.zeros(1))
+            kw["centres"] = paper_centres(np.zeros(1), rows)
+        kw["rbf_input"] = v["rbf_input"]
+        if full:
+            scale = self.vec("rbf_input_scale")
+            if np.any(scale <= 0):
+                raise ParameterProblem(f"parameter rbf_input_scale = {scale.tolist()} must be "
+                                       "positive")
+            kw["rbf_input_scale"] = scale
         if v["widths"] != PRESET:
             kw["widths"] = v["widths"]
         elif n == base.n_nodes:

@@ -23,16 +23,19 @@ CASES = {
     "PidController": ({"mode": "auv_6dof"},
                       {"eta": [0, 0, 1.0, 0, 0, 0.2], "eta_d": [0, 0, 3.0, 0, 0, 0.5],
                        "nu": [1.4, 0, 0, 0, 0, 0], "u_d": 1.5}),
+    "ComputedTorqueController": ({"mode": "paper_diving"},
+                                 {"eta": [0, 0, 0.5, 0, 0.1, 0], "nu": [0, 0, 0.2, 0, 0.1, 0]}),
     "Reference": ({"trajectory": "circle"}, {}),
     "OceanCurrent": ({"model": "gauss_markov", "speed_time_constant": 1.0,
                       "direction_time_constant": 1.0, "seed": 3}, {}),
 }
 
 
-def run(inst, n, inputs):
+def run(inst, n, inputs, k0=0):
+    """n steps from step index k0; the inputs grow by 5 % a step (stateless FMUs move too)."""
     rows = []
-    for _ in range(n):
-        inst.step(H, inputs)
+    for k in range(k0, k0 + n):
+        inst.step(H, {name: np.asarray(x) * (1 + 0.05 * k) for name, x in inputs.items()})
         rows.append(list(inst.outputs().values()))
     return np.array(rows)
 
@@ -49,17 +52,17 @@ def test_state_get_set_and_serialize_restore_exactly(make, model):
     t1 = inst.t
     saved = inst.slave.getFMUstate()
     blob = inst.slave.serializeFMUstate(saved)
-    first = run(inst, 6, inputs)
+    first = run(inst, 6, inputs, 5)
     assert np.ptp(first, axis=0).max() > 0  # the outputs do change after t1
     inst.slave.setFMUstate(saved)
     inst.t = t1
-    again = run(inst, 6, inputs)
+    again = run(inst, 6, inputs, 5)
     np.testing.assert_array_equal(again, first)
     # serialised, restored into another instance of the same FMU
     other = make(model, instance="other", **start)
     other.slave.setFMUstate(other.slave.deSerializeFMUstate(blob))
     other.t = t1
-    np.testing.assert_array_equal(run(other, 6, inputs), first)
+    np.testing.assert_array_equal(run(other, 6, inputs, 5), first)
     inst.slave.freeFMUstate(saved)
 
 
@@ -82,10 +85,10 @@ def test_several_instances_interleaved_run_independently(make):
     a = make("RemusPlant", instance="a", model="6dof", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
     b = make("RemusPlant", instance="b", model="paper_diving", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
     ra, rb = [], []
-    for _ in range(5):
+    for k in range(5):
         for inst, rows in ((a, ra), (b, rb)):
-            inst.step(H, {"tau_ext": [1, 2, 3, 0, 0.5, 0.2], "stern_plane": 0.05})
-            rows.append(list(inst.outputs().values()))
+            rows.append(run(inst, 1, {"tau_ext": [1, 2, 3, 0, 0.5, 0.2], "stern_plane": 0.05},
+                            k)[0])
     np.testing.assert_array_equal(np.array(ra), alone["6dof"])
     np.testing.assert_array_equal(np.array(rb), alone["paper_diving"])
     assert not np.array_equal(alone["6dof"], alone["paper_diving"])

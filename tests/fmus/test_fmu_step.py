@@ -7,7 +7,7 @@ import pytest
 
 from controller.api import Measurement
 from controller.api import Reference as Ref
-from controller.baselines import Pid
+from controller.baselines import ComputedTorque, Pid
 from controller.rbf_smc import preset
 from controller.reference import make_reference
 from plant.current import ConstantCurrent, GaussMarkovCurrent, ScheduledCurrent
@@ -166,7 +166,7 @@ def test_controllers_have_identical_io_ports(fmu_paths):
         return [(v.name, v.causality, v.unit) for v in md.modelVariables
                 if v.causality in ("input", "output")]
 
-    assert io("RbfSmcController") == io("PidController")
+    assert io("RbfSmcController") == io("PidController") == io("ComputedTorqueController")
     assert io("RemusPlant") == io("RemusFossenPlant")
 
 
@@ -250,3 +250,34 @@ def test_reference_switches_on_the_nanosecond_grid(make):
                 step2_eta_d=[0, 0, 5.0, 0, 0, 0])
     inst.slave.doStep(t, 0.01)
     assert inst.get("eta_d")[2] == 5.0
+
+
+def test_rbf_smc_full_network_input(make):
+    from controller.rbf import paper_centres
+
+    scale = [0.5, 1.0, 10.0, 2.0, 0.4]
+    inst = make("RbfSmcController", mode="paper_diving", rbf_input="full",
+                rbf_input_scale=scale, **MEAS, **REF)
+    base = preset("paper_diving")
+    span = float(np.max(np.abs(base.centres)))
+    ctrl = base.replace(rbf_input="full", rbf_input_scale=np.array(scale),
+                        centres=paper_centres(np.linspace(-span, span, base.n_nodes), 5))
+    state = ctrl.initial_state()
+    meas, ref = lib_inputs()
+    for k in range(3):
+        state, out = ctrl.step(state, meas, ref, k * H, H)
+        inst.step(H)
+        assert_controller_outputs(inst, out)
+
+
+@pytest.mark.parametrize("mode", ["paper_steering", "paper_diving"])
+def test_computed_torque_steps_equal_library(make, mode):
+    inst = make("ComputedTorqueController", mode=mode, Kp=[9.0] * 6,
+                parameter_set="prestero2001_printed", **MEAS, **REF)
+    ctrl = ComputedTorque(mode=mode, Kp=9.0, params=load_parameter_set("prestero2001_printed"))
+    state = ctrl.initial_state()
+    meas, ref = lib_inputs()
+    for k in range(2):
+        state, out = ctrl.step(state, meas, ref, k * H, H)
+        inst.step(H)
+        assert_controller_outputs(inst, out)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from controller.api import Measurement, Reference
-from controller.baselines import Pid
+from controller.baselines import ComputedTorque, Pid
 from controller.rbf_smc import preset
 from controller.reference import make_reference
 from fmus.interop import HOSTS, run_in_subprocess
@@ -78,6 +78,8 @@ CASES = {
     "RemusFossenPlant": lambda: plant_case(FossenRemus100Plant()),
     "RbfSmcController": lambda: controller_case(preset("paper_steering"), "paper_steering"),
     "PidController": lambda: controller_case(Pid(mode="auv_6dof"), "auv_6dof"),
+    "ComputedTorqueController": lambda: controller_case(ComputedTorque(mode="paper_diving"),
+                                                        "paper_diving"),
     "Reference": reference_case,
     "OceanCurrent": current_case,
 }
