@@ -10,10 +10,12 @@ The paper scenarios get the counterparts of the paper's figures:
 - 6dof: path, depth, heading, speed, fins and propeller, ``||W||``.
 
 The paper's Figs. 6 and 10 plot the unknown dynamics ``f`` against its
-estimate ``f_hat``. No FMU outputs the true ``f`` (it is not a signal of
-the plant's interface), so the figure shows ``f_hat`` together with the
-control ``tau`` it is part of; when a result has ``*.f[i]`` columns they
-are drawn too.
+estimate ``f_hat``. No FMU outputs ``f``; the figure computes it from the
+recorded states and reference with ``controller``'s own definition of eq.
+14 (``controller.baselines.paper_f``: the force that gives ``eta_ddot =
+eta_d_ddot + Lambda de`` on the paper model, Prestero's coefficients) at
+every recorded row, with the scenario's Lambda (paper 2). A result with
+``*.f[i]`` columns draws those instead.
 """
 
 from __future__ import annotations
@@ -74,14 +76,49 @@ def _channels(d: _Data, plt, folder, files, name, title, comp, vec, idx, labels,
     _save(fig, folder / name, files)
 
 
-def _f_hat(d, plt, folder, files, name, title, ctrl, idx, labels):
+def paper_f_series(d: _Data, roles: dict, mode: str) -> np.ndarray | None:
+    """eq. 14's f at every row, shape (rows, 6), or None if a signal is missing."""
+    from controller.api import Measurement, Reference, channel_signals
+    from controller.baselines import ComputedTorque
+
+    p, r = roles["plant"], roles["reference"]
+
+    def vec(comp, name):
+        cols = [f"{comp}.{name}[{i}]" for i in range(1, 7)]
+        return np.column_stack([d[c] for c in cols]) if all(map(d.has, cols)) else None
+
+    eta, eta_dot, nu = vec(p, "eta"), vec(p, "eta_dot"), vec(p, "nu")
+    n = len(d.t)
+    zeros = np.zeros((n, 6))
+    ref = [vec(r, k) if r else zeros for k in ("eta_d", "eta_d_dot", "eta_d_ddot")]
+    if any(x is None for x in (eta, eta_dot, nu, *ref)):
+        return None
+    ct = ComputedTorque(mode=mode)  # built once: ~0.1 ms per row after that
+    idx = list(ct.channels)
+    lam = roles.get("Lambda", 2.0)
+    lam = np.asarray([lam] * 6 if np.isscalar(lam) else lam, dtype=float)
+    lam = np.where(lam < 0, 2.0, lam)[idx]  # -1: the mode preset, the paper's 2
+    out = np.zeros((n, 6))
+    for k in range(n):
+        meas = Measurement(eta[k], eta_dot[k], nu[k])
+        sig = channel_signals(mode, ct.channels, meas, Reference(ref[0][k], ref[1][k], ref[2][k]))
+        out[k, idx], _ = ct.inverse_dynamics(meas.eta[idx], meas.nu[idx],
+                                             sig.x_d_ddot + lam * sig.de)
+    return out
+
+
+def _f_hat(d, plt, folder, files, name, title, ctrl, idx, labels, f=None):
     fig, axes = plt.subplots(len(idx), 1, figsize=(7, 2.4 * len(idx)), sharex=True)
     axes = np.atleast_1d(axes)
     for ax, i, lab in zip(axes, idx, labels, strict=True):
-        for col, style, text in ((f"{ctrl}.f_hat[{i}]", "-", "f_hat"),
-                                 (f"{ctrl}.f[{i}]", "--", "f")):
+        if d.has(f"{ctrl}.f[{i}]"):
+            f = None
+        for col, style, text in ((f"{ctrl}.f[{i}]", "--", "f"),
+                                 (f"{ctrl}.f_hat[{i}]", "-", "f_hat")):
             if d.has(col):
                 ax.plot(d.t, d[col], style, label=f"{text} {lab}")
+        if f is not None:
+            ax.plot(d.t, f[:, i - 1], "--", label=f"f {lab} (eq. 14)")
         ax.set_ylabel(f"{lab} [N or N m]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -111,8 +148,8 @@ def plot_steering(d: _Data, folder: Path, roles: dict) -> list[Path]:
     _channels(d, plt, folder, files, "fig05_velocities.png",
               "Fig. 5 counterpart: velocities (eta_dot)", p, "eta_dot", [1, 2],
               ["dx/dt", "dy/dt"], ["m/s", "m/s"], r, "eta_d_dot")
-    _f_hat(d, plt, folder, files, "fig06_f_hat.png", "Fig. 6 counterpart: network output f_hat",
-           c, [1, 2], ["X", "Y"])
+    _f_hat(d, plt, folder, files, "fig06_f_hat.png", "Fig. 6 counterpart: f and f_hat",
+           c, [1, 2], ["X", "Y"], paper_f_series(d, roles, "paper_steering"))
     _channels(d, plt, folder, files, "fig07_control.png", "Fig. 7 counterpart: control tau",
               c, "tau", [1, 2], ["X", "Y"], ["N", "N"])
     return files
@@ -126,8 +163,8 @@ def plot_diving(d: _Data, folder: Path, roles: dict) -> list[Path]:
               p, "eta", [3, 5], ["z", "theta"], ["m", "rad"], r, "eta_d")
     _channels(d, plt, folder, files, "fig09_velocities.png", "Fig. 9 counterpart: w and q",
               p, "nu", [3, 5], ["w", "q"], ["m/s", "rad/s"])
-    _f_hat(d, plt, folder, files, "fig10_f_hat.png", "Fig. 10 counterpart: network output f_hat",
-           c, [3, 5], ["Z", "M"])
+    _f_hat(d, plt, folder, files, "fig10_f_hat.png", "Fig. 10 counterpart: f and f_hat",
+           c, [3, 5], ["Z", "M"], paper_f_series(d, roles, "paper_diving"))
     _channels(d, plt, folder, files, "fig11_control.png", "Fig. 11 counterpart: control tau",
               c, "tau", [3, 5], ["Z", "M"], ["N", "N m"])
     return files
@@ -213,6 +250,7 @@ def plot_result_dir(folder: str | Path) -> list[Path]:
     roles = {k: plots.get(k, k) for k in ("plant", "controller", "reference")}
     comps = meta["scenario_content"].get("components", {})
     roles["reference_start"] = comps.get(roles["reference"], {}).get("start", {})
+    roles["Lambda"] = comps.get(roles["controller"], {}).get("start", {}).get("Lambda", 2.0)
     return PLOTTERS[kind](_Data(folder), folder, roles)
 
 
