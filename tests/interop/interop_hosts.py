@@ -8,7 +8,8 @@ or hide behind a good exit status.
 
 Results are ``{"comp.var": array}`` indexed by step number ``k`` (time
 ``t0 + k h``), ``k = 0..n``; libcosimpy cannot return step 0 (see
-docs/interop.md), so its row 0 is NaN.
+docs/interop.md), so its row 0 is NaN, and it samples a component with a step
+multiple m at its own steps only (m, 2m, ...): NaN in between.
 
 Used as a script by the tests: ``python interop_hosts.py HOST SYSTEM N OUT.npz VAR...``
 with HOST one of ``libcosim-osp``, ``libcosim-ssp``, ``ecospy``, ``reference``.
@@ -56,14 +57,19 @@ def _libcosim(path: str, n: int, names: list[str], osp: bool) -> dict[str, np.nd
         obs.start_time_series(*refs[name], CosimVariableType.REAL)
     if not ex.step(n):
         raise RuntimeError(f"libcosim failed: {ex.status()}")
-    out = {}
+    out = {"_t_ns": np.full(n + 1, -1, dtype=np.int64)}
+    out["_t_ns"][0] = 0
     for name in names:
         # from_step=1: libcosimpy drops a sample per step number 0 it sees
         t, steps, v = obs.time_series_real_samples(*refs[name], from_step=1, sample_count=n)
-        if list(steps) != list(range(1, n + 1)):
-            raise RuntimeError(f"libcosim {name}: steps {steps[:3]}..{steps[-3:]}, not 1..{n}")
-        out[name] = np.concatenate([[np.nan], v])
-        out["_t_ns"] = np.concatenate([[0], t])
+        steps = np.asarray(steps, dtype=np.int64)
+        # a component with a step multiple m is sampled at its own steps m, 2m, ...
+        if len(steps) == 0 or steps[-1] != n or np.any(np.diff(steps) <= 0) or steps[0] < 1:
+            raise RuntimeError(f"libcosim {name}: steps {steps[:3]}..{steps[-3:]}, not up to {n}")
+        arr = np.full(n + 1, np.nan)
+        arr[steps] = v
+        out[name] = arr
+        out["_t_ns"][steps] = t
     return out
 
 

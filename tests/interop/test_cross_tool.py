@@ -145,3 +145,30 @@ def test_ecos_command_line_needs_the_preload(toy_ssp, toy_scenario, tmp_path):
     assert proc.returncode != 0
     rows = csv_path.read_text().splitlines() if csv_path.exists() else []
     assert len(rows) <= 1  # at most the header: no step was taken
+
+
+def test_step_multiples_same_in_libcosim(toy_fmu_dir, tmp_path):
+    """A controller at 4 h: our master and libcosim (OSP-IS stepSize, SSP StepSizeHint)."""
+    from scenarios.export import export_notes, export_ssp
+    from scenarios.schema import load_scenario
+
+    sc = load_scenario(hosts.HERE.parent / "toy" / "toy_loop_multirate.toml",
+                       fmu_dir=toy_fmu_dir)
+    assert sc.components["ctrl"].step_multiple == 4
+    assert "libcosim only" in export_notes(sc)[0]
+    ssp = export_ssp(sc, tmp_path / "multirate.ssp")
+    names, n = _names(sc), sc.simulation.n_steps
+    ours = _master(sc)
+    folder = hosts.unzip(ssp, tmp_path / "unzipped")
+    for system, osp in ((folder / "OspSystemStructure.xml", True), (ssp, False)):
+        got = hosts.run_libcosim(system, n, names, tmp_path, osp=osp)
+        assert got["_status"] == 0, got["_stderr"]
+        for name in names:
+            sampled = np.flatnonzero(np.isfinite(got[name]))
+            # libcosim samples the controller at its own steps 4, 8, ..., the plant at all
+            want = np.arange(4, n + 1, 4) if name.startswith("ctrl.") else np.arange(1, n + 1)
+            assert np.array_equal(sampled, want), name
+            assert _max_diff(got[name][sampled], ours[name][sampled]) <= TOL, name
+        # the held controller output really is held in our master between its steps
+        u = ours["ctrl.u[1]"]
+        assert np.all(u[1:4] == u[0]) and u[4] != u[3]

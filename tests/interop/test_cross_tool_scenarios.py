@@ -33,11 +33,6 @@ ROOT = hosts.HERE.parents[2]
 # scenario -> simulated horizon, s (the 6-DOF one past its set-point step at 10 s)
 SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_diving": 10.0}
 
-_GRID = ("Reference switches its step set-point on `t >= step_time` with the exact float "
-         "time; Ecos forms time as t += h, so at k = 1000 it passes 9.99999999999998 s and the "
-         "step comes one communication step later than in our master and libcosim (exact "
-         "10.0). Fix on the FMU side: snap communication times to whole ns in fmus/base.py "
-         "(round(t * 1e9) / 1e9), or compare with a 1 ns tolerance in controller/reference.py.")
 _SCIPY = ("the FMUs import scipy in the paper modes (plant/paper_models.py -> "
           "plant/integrators.py imports scipy.integrate at module level); scipy's _uarray "
           "extension corrupts the heap in Py_FinalizeEx, which pythonfmu 0.7.0 runs when a C "
@@ -50,8 +45,6 @@ _SCIPY_EXIT = ("random SIGSEGV/SIGABRT at exit of the ecos CLI, after the CSV is
 # is heap corruption, random from run to run, so only its deterministic cause (scipy
 # imported by the FMUs) is strict.
 KNOWN = {
-    ("remus6dof_depth_heading", "ecospy"): (_GRID, True),
-    ("remus6dof_depth_heading", "ecos-cli"): (_GRID, True),
     ("paper_steering", "no-scipy"): (_SCIPY, True),
     ("paper_diving", "no-scipy"): (_SCIPY, True),
     ("paper_steering", "ecos-exit"): (_SCIPY_EXIT, False),
