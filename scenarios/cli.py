@@ -30,7 +30,9 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--out", default="build/fmus", help="folder for the .fmu files")
         p.add_argument("--only", nargs="*", help="build only these FMUs (model names)")
     elif name == "run":
-        p.add_argument("scenario", help="scenario TOML file")
+        p.add_argument("scenario", nargs="?", default="paper_steering",
+                       help="scenario TOML file, or the name of a shipped scenario "
+                            "(default: paper_steering)")
         p.add_argument("--out", required=True, help="result folder")
         p.add_argument("--fmu-dir", default="build/fmus",
                        help="where FMUs named in the scenario are")
@@ -39,7 +41,7 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
     elif name == "validate":
-        p.add_argument("scenario", help="scenario TOML file")
+        p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
         p.add_argument("--fmu-dir", default="build/fmus")
         p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE")
     elif name == "info":

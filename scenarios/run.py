@@ -99,7 +99,26 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = Tr
     return result, metrics
 
 
+SHIPPED = Path(__file__).parent
+
+
+def resolve_scenario(name: str) -> str:
+    """A path as given, else a shipped scenario by name (``paper_diving``)."""
+    p = Path(name)
+    if not p.exists():
+        shipped = SHIPPED / (name if name.endswith(".toml") else f"{name}.toml")
+        if "/" not in name and shipped.exists():
+            return str(shipped)
+    return name
+
+
 def _load(args) -> Scenario | None:
+    args.scenario = resolve_scenario(args.scenario)
+    if not Path(args.scenario).exists():
+        names = ", ".join(sorted(q.stem for q in SHIPPED.glob("*.toml")))
+        _err(f"{args.scenario}: no such scenario file, and no shipped scenario of that name; "
+             f"shipped: {names}")
+        return None
     try:
         return load_scenario(args.scenario, overrides=args.set, fmu_dir=args.fmu_dir)
     except ScenarioError as e:

@@ -145,3 +145,12 @@ def test_measure_overhead_runs_the_scenario_loop_with_null_components(tmp_path, 
     m = measure_overhead(sc, repeats=1)
     assert m["components"] == 3 and m["steps"] == 100
     assert m["us_per_component_step"] == pytest.approx(m["loop_wall_s"] / 300 * 1e6)
+
+
+def test_shipped_scenarios_by_name_and_unknown_names(fmu_dir, capsys):
+    from scenarios.run import resolve_scenario
+
+    assert resolve_scenario("paper_diving").endswith("scenarios/paper_diving.toml")
+    assert main(["validate", "no_such_scenario", "--fmu-dir", str(fmu_dir)]) == 2
+    err = capsys.readouterr().err
+    assert "no_such_scenario: no such scenario file" in err and "paper_steering" in err
