@@ -95,8 +95,9 @@ def _exit_now(status: int) -> None:
 
     With pythonfmu FMUs loaded, the interpreter's clean-up at exit aborted
     with glibc's "corrupted double-linked list" in about 1 of 3 runs of the
-    pyenv-shimmed command (never inside pytest or under gdb): the same family
-    as the exit-time heap corruption noted for pythonfmu in C hosts. Every
+    pyenv-shimmed command (never inside pytest or under gdb); the interop
+    tests trace the same crash to scipy's _uarray extension (imported by the
+    paper-mode FMUs) corrupting the heap in Py_FinalizeEx. Every
     file is closed by now, so the exit skips the finalisers. Only for the
     real command line (``argv is None``); in-process callers return normally.
     """
