@@ -7,6 +7,7 @@ collected before anything is raised, so a user fixes a file in one pass.
 
 from __future__ import annotations
 
+import difflib
 import re
 from pathlib import Path
 from typing import Any
@@ -70,7 +71,8 @@ class _Checker:
         if comp in self.broken:
             return None  # its own problem is already reported
         if comp not in self.sc.components:
-            self.add(path, f"unknown component {comp!r} in {text!r}; components are: "
+            self.add(path, f"unknown component {comp!r} in {text!r}"
+                           f"{_hint(comp, list(self.sc.components))}; components are: "
                            f"{_list(sorted(self.sc.components))}")
             return None
         iface = self.interfaces.get(comp)
@@ -79,8 +81,8 @@ class _Checker:
         names = iface.expand(var)
         allowed = iface.vector_names(*causalities)
         if not names:
-            self.add(path, f"unknown {role} {text!r}; {comp} ({iface.model_name}) {role}s are: "
-                           f"{_list(allowed)}")
+            self.add(path, f"unknown {role} {text!r}{_hint(var, allowed)}; {comp} "
+                           f"({iface.model_name}) {role}s are: {_list(allowed)}")
             return None
         wrong = [n for n in names if iface.variables[n].causality not in causalities]
         if wrong:
@@ -136,8 +138,9 @@ class _Checker:
     def _scalars(self, path, comp, iface, var, value, what) -> dict[str, Any] | None:
         names = iface.expand(var)
         if not names:
-            self.add(path, f"unknown variable {var!r} of {comp} ({iface.model_name}); "
-                           f"parameters and inputs are: {_list(iface.vector_names(*_SETTABLE))}")
+            allowed = iface.vector_names(*_SETTABLE)
+            self.add(path, f"unknown variable {var!r} of {comp} ({iface.model_name})"
+                           f"{_hint(var, allowed)}; parameters and inputs are: {_list(allowed)}")
             return None
         # a scalar for a vector sets every element (``Gamma = 15``)
         vals = value if isinstance(value, list) else [value] * len(names)
@@ -348,3 +351,10 @@ def vector_base(name: str) -> str:
 
 def _a(word: str) -> str:
     return "an" if word[:1] in "aeiou" else "a"
+
+
+def _hint(name: str, allowed: list[str]) -> str:
+    """`` (did you mean 'eta'?)`` for a near miss, else ''."""
+    bases = {a.split("[")[0]: a for a in allowed}
+    close = difflib.get_close_matches(name.split("[")[0], list(bases), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -24,6 +24,7 @@ file, key path, bad value and what is allowed; never a warning for a typo.
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import re
 import tomllib
@@ -493,6 +494,9 @@ def _schema_problems(e: ValidationError, file: str) -> list[Problem]:
         if typ == "extra_forbidden":
             allowed = _allowed_keys(loc[:-1])
             msg = f"unknown key {loc[-1]!r}"
+            close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
+            if close:
+                msg += f" (did you mean {close[0]!r}?)"
             if allowed:
                 msg += f"; allowed keys here: {', '.join(allowed)}"
         elif typ == "missing":
