@@ -97,6 +97,9 @@ def compare_reference(t: np.ndarray, columns: list[str], values: np.ndarray,
     ref_cols, ref = read_csv(ref_path)
     names = variables if variables is not None else [c for c in ref_cols if c in columns]
     missing = [n for n in names if n not in columns or n not in ref_cols]
+    covered = ref[:, 0] <= t[-1] + 1e-9  # a partial or shorter run: compare what exists
+    full = bool(np.all(covered))
+    ref = ref[covered]
     tr = ref[:, 0]
     worst_name, worst = None, 0.0
     per: dict[str, float] = {}
@@ -109,8 +112,9 @@ def compare_reference(t: np.ndarray, columns: list[str], values: np.ndarray,
         per[n] = excess
         if excess > worst or worst_name is None:
             worst_name, worst = n, excess
-    ok = bool(not missing and per and worst <= 1.0 and tr[-1] <= t[-1] + 1e-9)
+    ok = bool(not missing and per and worst <= 1.0 and full)
     return {"file": str(ref_path), "atol": atol, "rtol": rtol, "pass": ok,
+            "covers_reference": full, "rows_compared": int(len(tr)),
             "worst_variable": worst_name, "worst_excess": worst, "missing": missing,
             "excess_by_variable": per}
 

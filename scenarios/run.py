@@ -186,8 +186,10 @@ def _summary(metrics: dict) -> list[str]:
                      f"overshoot {m['overshoot_percent']:.3g} %")
     ref = metrics.get("reference")
     if ref:
+        note = "" if ref["covers_reference"] else ", the run is shorter than the reference"
         lines.append(f"reference result: {'PASS' if ref['pass'] else 'FAIL'} "
-                     f"(worst {ref['worst_variable']}: {ref['worst_excess']:.3g} of tolerance)")
+                     f"(worst {ref['worst_variable']}: {ref['worst_excess']:.3g} of tolerance"
+                     f"{note})")
     return lines
 
 

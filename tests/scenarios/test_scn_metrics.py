@@ -66,3 +66,21 @@ def test_control_figures():
     assert f["total_variation_per_s"] == pytest.approx(4.0, rel=1e-3)  # 4 per period
     assert f["peak"] == pytest.approx(1.0, abs=1e-3)
     assert f["peak_fraction_of_limit"] == pytest.approx(0.5, abs=1e-3)
+
+
+def test_compare_reference_pass_fail_and_partial(tmp_path):
+    from scenarios.metrics import compare_reference
+
+    ref = tmp_path / "ref.csv"
+    tr = np.arange(0.0, 10.01, 1.0)
+    np.savetxt(ref, np.column_stack([tr, np.sin(tr)]), delimiter=",", header="time,p.x",
+               comments="")
+    x = np.sin(t)[:, None]
+    ok = compare_reference(t, ["p.x"], x, ref, atol=1e-9, rtol=0.0)
+    assert ok["pass"] and ok["worst_excess"] < 1e-6 and ok["rows_compared"] == 11
+    bad = compare_reference(t, ["p.x"], x + 2e-9, ref, atol=1e-9, rtol=0.0)
+    assert not bad["pass"] and bad["worst_excess"] == pytest.approx(2.0, rel=1e-3)
+    half = compare_reference(t[:501], ["p.x"], x[:501], ref, atol=1e-9, rtol=0.0)
+    assert not half["pass"] and not half["covers_reference"] and half["rows_compared"] == 6
+    missing = compare_reference(t, ["q.y"], x, ref, atol=1e-9, rtol=0.0, variables=["p.x"])
+    assert missing["missing"] == ["p.x"] and not missing["pass"]
