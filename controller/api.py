@@ -224,7 +224,8 @@ def assemble_outputs(mode: str, channels: tuple[int, ...], tau_ch: np.ndarray, s
                              s=s, f_hat=f, W_norm=float(W_norm), theta_d=sig.theta_d)
 
 
-def per_channel(name: str, v, n: int, positive: bool = False, allow_none: bool = False):
+def per_channel(name: str, v, n: int, positive: bool = False, allow_none: bool = False,
+                allow_inf: bool = False):
     """Broadcast a scalar or n-vector gain to an (n,) array, with a clear error."""
     if v is None:
         if allow_none:
@@ -238,7 +239,7 @@ def per_channel(name: str, v, n: int, positive: bool = False, allow_none: bool =
     a = np.broadcast_to(a, (n,)).copy() if a.ndim == 0 else a
     if a.shape != (n,):
         raise ValueError(f"{name} must be a scalar or have {n} entries, got shape {np.shape(v)}")
-    if not np.all(np.isfinite(a)):
+    if not np.all(np.isfinite(a) | (allow_inf & (a == np.inf))):
         raise ValueError(f"{name} must be finite, got {a}")
     if positive and not np.all(a > 0):
         raise ValueError(f"{name} must be positive, got {a}")

@@ -54,15 +54,15 @@ def boundary_layer_smc(mode: str, k: float = 1.0, phi: float = 0.05, **overrides
 #: PID gains per mode (None in Pid takes these). Paper modes: from the paper's PD-on-s
 #: gains, Kp = Kv Lambda = 200, Kd = Kv = 100, and Ki = 100 (our choice; Routh-stable for
 #: masses up to Kd Kp / Ki = 200 kg, the heaviest paper channel is 66 kg). auv_6dof
-#: (surge, pitch, heading): the AUV_6DOF RBF-SMC gains (Kp = Kv Lambda, Kd = Kv; surge is
-#: first order) with Ki = Kp / 10 for pitch and heading (our choice: Kp / 4 left the
-#: rudder saturated 40 % of the time on a 10 m LOS circle) and Kp / 4 for surge; the
-#: paper-mode gains saturate the fins.
+#: (surge, pitch, heading): the AUV_6DOF RBF-SMC gains (Kp = Kv Lambda, Kd = Kv, the same
+#: e_max; surge is first order) with Ki = 1 for pitch and heading (our choice: Ki = 3
+#: oscillates on a 10 m LOS circle, 3.4 m RMS) and Kp / 4 for surge.
 PID_PRESETS = {
     "paper_steering": dict(Kp=200.0, Ki=100.0, Kd=100.0),
     "paper_diving": dict(Kp=200.0, Ki=100.0, Kd=100.0),
     "custom": dict(Kp=200.0, Ki=100.0, Kd=100.0),
-    "auv_6dof": dict(Kp=[20.0, 10.0, 5.0], Ki=[5.0, 1.0, 0.5], Kd=[0.0, 10.0, 10.0]),
+    "auv_6dof": dict(Kp=[20.0, 30.0, 30.0], Ki=[5.0, 1.0, 1.0], Kd=[0.0, 30.0, 30.0],
+                     e_max=[np.inf, 0.2, 0.2]),
 }
 
 
@@ -79,6 +79,7 @@ class Pid:
     freeze_when_saturated: bool = True
     depth_loop: DepthToPitch = field(default_factory=DepthToPitch)
     alloc: AllocationParams | None = None
+    e_max: object = "preset"  # clip of e in the P and I terms; "preset": PID_PRESETS[mode]
     name: str = "PID"
 
     def __post_init__(self):
@@ -89,6 +90,10 @@ class Pid:
             v = getattr(self, k)
             v = PID_PRESETS[self.mode][k] if v is None else v
             object.__setattr__(self, k, per_channel(k, v, n))
+        e_max = PID_PRESETS[self.mode].get("e_max") if isinstance(self.e_max, str) \
+            else self.e_max
+        object.__setattr__(self, "e_max", per_channel("e_max", e_max, n, positive=True,
+                                                      allow_none=True, allow_inf=True))
         object.__setattr__(self, "tau_max", per_channel("tau_max", self.tau_max, n,
                                                         positive=True, allow_none=True))
         if self.mode == "auv_6dof" and self.alloc is None:
@@ -106,7 +111,8 @@ class Pid:
         sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop,
                               state.filt)
         integral = self.Ki * state.z
-        tau_raw = self.Kp * sig.e + integral + self.Kd * sig.de
+        e = sig.e if self.e_max is None else np.clip(sig.e, -self.e_max, self.e_max)
+        tau_raw = self.Kp * e + integral + self.Kd * sig.de
         lo = hi = None
         if self.tau_max is not None:
             lo, hi = -self.tau_max, self.tau_max
@@ -116,10 +122,10 @@ class Pid:
             hi = ahi if hi is None else np.minimum(hi, ahi)
         tau, sat = saturate(tau_raw, lo, hi)
         active = ~sat if self.freeze_when_saturated else np.ones_like(sat)
-        z = np.where(active, state.z + h * sig.e, state.z)
+        z = np.where(active, state.z + h * e, state.z)
         # s reported with Lambda = Kp / Kd so the figures compare with the SMC laws
         lam = np.divide(self.Kp, self.Kd, out=np.zeros_like(self.Kp), where=self.Kd > 0)
-        s = np.where(sig.first_order, sig.e, sig.de + lam * sig.e)
+        s = np.where(sig.first_order, e, sig.de + lam * e)
         new = ControllerState(W=state.W.copy(), z=z,
                               filt=advance_filters(self.mode, state.filt, sig, h), k=state.k + 1)
         return new, assemble_outputs(self.mode, self.channels, tau, s, integral, 0.0, meas, sig,

@@ -19,6 +19,9 @@ Options beyond the paper (all off in the paper presets):
   (Narendra's e-modification);
 - weight-norm projection: after each step, if ||W||_F > W_max, W is scaled
   back onto the ball ||W||_F = W_max (the paper's bound ||W||_F <= W_max);
+- ``e_max``: s = de + Lambda clip(e, +/-e_max), a bounded sliding surface that
+  caps the commanded rate at Lambda e_max (used by AUV_6DOF: a saturated rudder
+  on Prestero's REMUS, unstable in sway-yaw, otherwise ends in a spin);
 - output limit tau_max per channel; with ``freeze_when_saturated`` the
   weights of a channel whose tau was clipped are held for that step
   (anti-windup). In ``auv_6dof`` the limits also include what the
@@ -114,6 +117,7 @@ class RbfSmc:
     W0: object = 0.0
     depth_loop: DepthToPitch = field(default_factory=DepthToPitch)
     alloc: AllocationParams | None = None
+    e_max: object = None  # clip of e inside s (bounded sliding surface); None: no clip
     name: str = "rbf_smc"
 
     def __post_init__(self):
@@ -147,6 +151,8 @@ class RbfSmc:
         if self.W_max is not None and not self.W_max > 0:
             raise ValueError(f"W_max must be positive or None, got {self.W_max}")
         set_("tau_max", per_channel("tau_max", self.tau_max, n, positive=True, allow_none=True))
+        set_("e_max", per_channel("e_max", self.e_max, n, positive=True, allow_none=True,
+                                  allow_inf=True))
         W0 = np.asarray(self.W0, dtype=float)
         W0 = np.broadcast_to(W0, (n, layer.n_nodes)).copy() if W0.ndim == 0 else W0
         if W0.shape != (n, layer.n_nodes):
@@ -187,8 +193,11 @@ class RbfSmc:
 
     # -- pieces of the law, public so tests and users can check them ----------------
     def sliding(self, sig: ChannelSignals) -> np.ndarray:
-        """s = de + Lambda e (s = e for first-order channels: surge speed)."""
-        return np.where(sig.first_order, sig.e, sig.de + self.Lambda * sig.e)
+        """s = de + Lambda e (s = e for first-order channels: surge speed); with e_max,
+        s = de + Lambda clip(e, +/-e_max), so far from the set-point the law asks for
+        the rate Lambda e_max, not more (keeps authority to damp on small fins)."""
+        e = sig.e if self.e_max is None else np.clip(sig.e, -self.e_max, self.e_max)
+        return np.where(sig.first_order, e, sig.de + self.Lambda * e)
 
     def activations(self, sig: ChannelSignals) -> np.ndarray:
         """h_i for every channel, shape (n_ch, m)."""
@@ -269,12 +278,15 @@ PAPER_DIVING = RbfSmc(
     centres=paper_centres(0.05 * np.array([-1.0, -0.5, 0.0, 0.5, 1.0])),
     widths=3.0, robust="sign", name="PAPER_DIVING")
 
-#: Real vehicle (ours, not the paper's): channels surge speed, pitch, heading.
-#: Gains sized to the fin authority at 1.5 m/s (|N|, |M| <= 6.15 * 1.5^2 * 0.237 = 3.3 N m),
-#: tanh boundary layer against chattering fins, the diving network layout.
+#: Real vehicle (ours, not the paper's): channels surge speed, pitch, heading, on Prestero's
+#: 6-DOF REMUS (open-loop unstable in sway-yaw and heave-pitch). Pitch and heading need
+#: Kv >= 20 for a stable linearisation about trimmed flight at 1.5 m/s (eigenvalues of the
+#: closed loop, docs/controller.md); e_max = 0.2 rad caps the commanded pitch and turn rates
+#: at 0.2 rad/s, without which a saturated rudder ends in a spin. tanh boundary layer
+#: against chattering fins; the diving network layout.
 AUV_6DOF = RbfSmc(
-    mode="auv_6dof", Lambda=[1.0, 1.0, 0.5], Kv=[20.0, 10.0, 10.0], eps_N=[0.2, 0.1, 0.1],
-    b_d=0.0, Gamma=[5.0, 2.0, 2.0],
+    mode="auv_6dof", Lambda=[1.0, 1.0, 1.0], Kv=[20.0, 30.0, 30.0], eps_N=[0.2, 0.1, 0.1],
+    b_d=0.0, Gamma=[2.0, 2.0, 2.0], e_max=[np.inf, 0.2, 0.2],
     centres=paper_centres(0.05 * np.array([-1.0, -0.5, 0.0, 0.5, 1.0])),
     widths=3.0, robust="tanh", phi=0.05, name="AUV_6DOF")
 

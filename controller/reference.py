@@ -5,7 +5,7 @@ Every trajectory is a frozen dataclass with ``evaluate(t, eta=None) -> Reference
 coordinates, and u_d). ``eta`` (the measured pose) is used only by the
 line-of-sight references. ``make_reference(name, **params)`` builds one by
 name: "circle", "constant", "step", "helix", "waypoints", "los_circle",
-"los_line".
+"los_line", "los_waypoints" (stateful: ``initial_state`` / ``step``).
 
 - circle (paper Sec. 5.1): x_d = c_x + R cos(omega t + phase),
   y_d = c_y + R sin(omega t + phase); defaults R = 10 m, c = (1, 0),
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .api import Reference
-from .guidance import CircleLos, LineLos, wrap_angle
+from .guidance import CircleLos, LineLos, WaypointLos, WaypointState, wrap_angle
 
 OMEGA_PAPER = 0.2  # rad/s, paper Sec. 5.1 as printed
 OMEGA_85 = 2.0 * np.pi / 85.0  # rad/s, the paper's "one circle takes 85 s"
@@ -224,8 +224,37 @@ class LosLine:
         return Reference(p, u_d=self.u_d)
 
 
+@dataclass(frozen=True)
+class LosWaypoints:
+    """Heading from LOS guidance along waypoint legs; the one STATEFUL reference.
+
+    Its state is the active leg (``WaypointState``): use ``initial_state()`` and
+    ``step(state, t, eta) -> (state, Reference)``; ``evaluate(t, eta)`` picks
+    the leg afresh from leg 0 (fine for a single call, not for a run)."""
+
+    los: WaypointLos = field(default_factory=lambda: WaypointLos(
+        ((0.0, 0.0), (50.0, 0.0), (50.0, 50.0), (0.0, 50.0))))
+    z_d: float = 0.0
+    u_d: float = 1.5
+
+    def initial_state(self) -> WaypointState:
+        return WaypointState()
+
+    def step(self, state: WaypointState, t: float, eta) -> tuple[WaypointState, Reference]:
+        if eta is None:
+            raise ValueError("LosWaypoints needs the measured eta (line-of-sight guidance)")
+        state, psi = self.los.step(state, float(eta[0]), float(eta[1]))
+        p = np.zeros(6)
+        p[2], p[5] = self.z_d, psi
+        return state, Reference(p, u_d=self.u_d)
+
+    def evaluate(self, t: float, eta=None) -> Reference:
+        return self.step(WaypointState(), t, eta)[1]
+
+
 TRAJECTORIES = {"circle": Circle, "constant": Constant, "step": Step, "helix": Helix,
-                "waypoints": Waypoints, "los_circle": LosCircle, "los_line": LosLine}
+                "waypoints": Waypoints, "los_circle": LosCircle, "los_line": LosLine,
+                "los_waypoints": LosWaypoints}
 
 
 def make_reference(name: str, **params):

@@ -17,6 +17,11 @@ ALLOC = AllocationParams.from_params(P)
 CRUISE = np.array([1.5, 0, 0, 0, 0, 0.0])
 
 
+def cruising():
+    """At 1.5 m/s with the propeller already at Prestero's nominal 1500 rpm."""
+    return Remus6DOFPlant(P).initial_state(np.zeros(6), CRUISE, actuators=(0.0, 0.0, 1500.0))
+
+
 def test_signs_of_the_actuator_commands():
     c = AUV_6DOF.replace(alloc=ALLOC)
     meas = Measurement(np.zeros(6), np.r_[1.5, 0, 0, 0, 0, 0], CRUISE)
@@ -41,7 +46,8 @@ def test_signs_of_the_actuator_commands():
 def test_depth_heading_speed_step_on_prestero_6dof():
     c = AUV_6DOF.replace(alloc=ALLOC)
     ref = Constant(eta_d=(0, 0, 5.0, 0, 0, 0.5), u_d=1.5)
-    r = simulate(Remus6DOFPlant(P), c, ref, np.zeros(6), CRUISE, t_end=40.0, h=0.01)
+    r = simulate(Remus6DOFPlant(P), c, ref, np.zeros(6), CRUISE, t_end=40.0, h=0.01,
+                 x0=cruising())
     assert abs(r["eta"][-1, 2] - 5.0) < 0.02  # integral action of the depth loop
     assert abs(r["eta"][-1, 5] - 0.5) < 0.005
     assert abs(r["nu"][-1, 0] - 1.5) < 0.005
@@ -88,8 +94,37 @@ def test_los_circle_on_prestero_6dof():
     R = 10.0
     ref = LosCircle(los=CircleLos(centre=(R, 0.0), radius=R), z_d=2.0, u_d=1.5)
     r = simulate(Remus6DOFPlant(P), AUV_6DOF.replace(alloc=ALLOC), ref, np.zeros(6), CRUISE,
-                 t_end=60.0, h=0.01)
+                 t_end=60.0, h=0.01, x0=cruising())
     m = r["t"] >= 40.0
     radial = np.hypot(r["eta"][m, 0] - R, r["eta"][m, 1]) - R
     assert np.sqrt(np.mean(radial**2)) < 0.5
-    assert np.max(np.abs(r["eta"][m, 2] - 2.0)) < 0.01
+    # depth converges through the slow outer-loop integral (k_i = 0.02): judge the end
+    assert abs(r["eta"][-1, 2] - 2.0) < 0.005
+    assert np.max(np.abs(r["eta"][m, 2] - 2.0)) < 0.05
+
+
+def test_los_waypoints_fly_the_legs_on_prestero_6dof():
+    from controller.api import Measurement
+    from controller.guidance import WaypointLos
+    from controller.reference import LosWaypoints
+
+    ref = LosWaypoints(los=WaypointLos(((0.0, 0.0), (30.0, 0.0), (30.0, 30.0)), lookahead=4.0,
+                                       accept_radius=3.0), z_d=1.0)
+    plant, c = Remus6DOFPlant(P), AUV_6DOF.replace(alloc=ALLOC)
+    from plant.interface import PlantInputs
+
+    x, st, gs = plant.initial_state(np.zeros(6), CRUISE), c.initial_state(), ref.initial_state()
+    inputs = PlantInputs()
+    h = 0.02
+    cross = []
+    for k in range(int(60 / h)):
+        y = plant.outputs(x, inputs)
+        gs, r = ref.step(gs, k * h, y.eta)
+        st, out = c.step(st, Measurement(y.eta, y.eta_dot, y.nu), r, k * h, h)
+        inputs = PlantInputs(rudder=out.rudder, stern_plane=out.stern_plane,
+                             propeller_rpm=out.propeller_rpm)
+        x = plant.step(x, inputs, k * h, h)
+        if gs.k == 1 and y.eta[1] > 10.0:
+            cross.append(y.eta[0] - 30.0)  # on the second leg, x should be 30
+    assert gs.k == 1 and len(cross) > 100
+    assert np.max(np.abs(cross[-100:])) < 0.5
