@@ -281,3 +281,21 @@ def test_computed_torque_steps_equal_library(make, mode):
         state, out = ctrl.step(state, meas, ref, k * H, H)
         inst.step(H)
         assert_controller_outputs(inst, out)
+
+
+def test_reference_los_waypoints_keeps_its_leg_in_the_state(make):
+    from controller.guidance import WaypointLos
+
+    wps = {"wp_count": 3, "wp_x": [0, 20, 20, 0, 0, 0, 0, 0], "wp_y": [0, 0, 20, 0, 0, 0, 0, 0]}
+    inst = make("Reference", trajectory="los_waypoints", accept_radius=3.0, z_d=2.0, **wps)
+    traj = make_reference("los_waypoints", los=WaypointLos(((0, 0), (20, 0), (20, 20)),
+                                                           accept_radius=3.0), z_d=2.0, u_d=1.5)
+    state = traj.initial_state()
+    state, r = traj.step(state, 0.0, np.zeros(6))
+    np.testing.assert_allclose(inst.get("eta_d"), r.eta_d, **TOL)
+    path = [np.array([x, y, 2.0, 0, 0, 0]) for x, y in ((10, 1), (18.5, 0.5), (19, 5), (10, 1))]
+    for k, eta in enumerate(path):
+        inst.step(H, {"eta": eta})
+        state, r = traj.step(state, (k + 1) * H, eta)
+        np.testing.assert_allclose(inst.get("eta_d"), r.eta_d, **TOL)
+    assert state.k == 1  # the leg switched and stayed switched back at (10, 1)
