@@ -31,7 +31,9 @@ pytestmark = pytest.mark.interop
 
 ROOT = hosts.HERE.parents[2]
 # scenario -> simulated horizon, s (the 6-DOF one past its set-point step at 10 s)
-SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_diving": 10.0}
+SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_diving": 10.0,
+             # four FMUs, the current a seeded Gauss-Markov process (state across steps)
+             "remus6dof_depth_heading_gauss_markov": 10.0}
 
 _SCIPY = ("the FMUs import scipy in the paper modes (plant/paper_models.py -> "
           "plant/integrators.py imports scipy.integrate at module level); scipy's _uarray "
