@@ -122,9 +122,11 @@ def decode_like(template: Any, enc: Any) -> Any:
 # fmi2Status and reported through the return value where FMI has one
 # (doStep: False = fmi2Discard). Where it has none (the initialisation
 # calls), the instance remembers the failure, logs it at fmi2Error and
-# discards every later doStep with the same message. The exception paths
-# still park one extra reference to each object (_park_references), so that a
-# failure where an exception cannot be avoided does not free live objects.
+# discards every later doStep with the same message. Where an exception
+# cannot be avoided (a bad call by the importer, a bug), one extra reference
+# to each object is parked (_park_references). That narrows the damage but is
+# not a cure: measured, six fatal initialisations each followed by
+# fmi2FreeInstance still crashed the process with it; not raising did not.
 _PARKED: list = []
 
 
