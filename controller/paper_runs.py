@@ -57,6 +57,8 @@ def six_dof_runs(h=0.01):
     alloc = AllocationParams.from_params(p)
     plant = Remus6DOFPlant(p)
     cruise = np.array([1.5, 0, 0, 0, 0, 0.0])
+    # cruising start: the propeller already at Prestero's nominal 1500 rpm
+    x0 = plant.initial_state(np.zeros(6), cruise, actuators=(0.0, 0.0, 1500.0))
     ctrls = [("RBF-SMC AUV_6DOF", preset("auv_6dof", alloc=alloc)),
              ("PD on s", pd("auv_6dof", alloc=alloc)), ("PID", Pid(mode="auv_6dof", alloc=alloc)),
              ("boundary-layer SMC", boundary_layer_smc("auv_6dof", alloc=alloc))]
@@ -64,14 +66,15 @@ def six_dof_runs(h=0.01):
           f"values at 60 s")
     step = Constant(eta_d=(0, 0, 5.0, 0, 0, 0.5), u_d=1.5)
     for name, c in ctrls:
-        r = simulate(plant, c, step, np.zeros(6), cruise, 60.0, h)
+        r = simulate(plant, c, step, np.zeros(6), cruise, 60.0, h, x0=x0)
         print(f"  {name:20s} z {r['eta'][-1, 2]:.4f} m  psi {r['eta'][-1, 5]:.4f} rad  "
-              f"u {r['nu'][-1, 0]:.4f} m/s  theta {r['eta'][-1, 4]:+.4f} rad")
+              f"u {r['nu'][-1, 0]:.4f} m/s  theta {r['eta'][-1, 4]:+.4f} rad  "
+              f"min theta {r['eta'][:, 4].min():+.3f} rad")
     R = 10.0
     los = LosCircle(los=CircleLos(centre=(R, 0.0), radius=R), z_d=2.0, u_d=1.5)
     print("auv_6dof LOS circle R = 10 m at z = 2 m, 1.5 m/s: RMS radial error over 60..120 s")
     for name, c in ctrls:
-        r = simulate(plant, c, los, np.zeros(6), cruise, 120.0, h)
+        r = simulate(plant, c, los, np.zeros(6), cruise, 120.0, h, x0=x0)
         m = r["t"] >= 60.0
         radial = np.hypot(r["eta"][m, 0] - R, r["eta"][m, 1]) - R
         print(f"  {name:20s} {np.sqrt(np.mean(radial**2)):.3f} m  max|z - 2| "
