@@ -1,0 +1,804 @@
+"""``remus-cosim bench``: the co-simulation against its own lower bound, side by side.
+
+For each benchmark scenario (``paper_steering``, ``remus6dof_depth_heading``;
+100 s at 0.01 s) and in one process and run:
+
+(a) the monolithic loop (:class:`MonolithicLoop`): the same plant,
+    controller, current and reference library objects that the FMUs hold,
+    stepped by a plain Python loop with no FMI, with the master's Jacobi
+    data flow and one-step delay, so it gives the master's trajectories;
+(b) this project's master (``scenarios.master``) with the FMUs;
+(c) libcosim (libcosimpy) with the same FMUs, from the scenario's exported
+    ``OspSystemStructure.xml`` (``scenarios.export``).
+
+Printed for each: wall and process-CPU time per simulated second, the
+real-time factor, the ratio (b)/(a), the FMI overhead per component per
+step ((b) - (a) over components x steps), the master's own overhead per
+component per step (``master.measure_overhead``: null components), peak
+memory (tracemalloc, beyond the result storage), and the growth of the cost
+with simulated time (25/50/100 s; linear means a slope ratio of 1). The
+targets of issues 5 and 7 are printed beside the figures with PASS/MISS.
+The machine (cores, CPU model, load average) is printed too: the machine is
+shared, so wall-clock figures move with the load; ratios are measured in
+one run and CPU time is the steadier figure.
+
+"Same library objects": the monolithic loop instantiates each FMU's own
+slave class from the code bundled inside the unzipped FMU (the exact code
+the FMU runs, even if the working tree has moved on since the build), sets
+the scenario's start values, and asks it for its library objects
+(``make_plant``, ``make_controller``, ``make_trajectory``, ``make_model``).
+It then never touches the slave again: per step it calls only
+``plant.step/outputs``, ``controller.step``, ``trajectory.evaluate/step``
+and ``current.step``, exactly as the slaves' ``setup``/``step`` do.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import cProfile
+import importlib
+import math
+import os
+import platform
+import pstats
+import re
+import sys
+import tempfile
+import time
+import tracemalloc
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .master import FmuSet, Result, master_for, measure_overhead
+from .schema import Scenario, load_scenario
+
+HERE = Path(__file__).resolve().parent
+BENCH_SCENARIOS = ("paper_steering", "remus6dof_depth_heading")
+BENCH_STOP = 100.0  # s, at the scenario's step (0.01 s)
+GROWTH_STOPS = (25.0, 50.0, 100.0)
+WHAT = ("compare", "overhead", "growth", "memory", "profile")
+DEFAULT_WHAT = ("compare", "overhead", "growth", "memory")
+
+# targets (issue 7, issue 5), on this project's 2-core machine
+TARGET_RATIO = 1.3  # (b)/(a): the FMI boundary costs at most 30 %
+TARGET_WALL = {"remus6dof_depth_heading": 1.5, "paper_steering": 1.0}  # s for 100 s
+TARGET_MASTER_US = 15.0  # master's own overhead per component per step
+
+
+class BenchError(RuntimeError):
+    """The bench cannot run a scenario (an FMU kind it does not know, an event it cannot apply)."""
+
+
+def grid_time(t: float) -> float:
+    """As ``fmus.base.grid_time``: the FMUs snap communication times to whole ns."""
+    return round(t * 1e9) / 1e9
+
+
+# --------------------------------------------------------------------------
+# the library objects, from the code bundled in each FMU
+
+
+_ENTRY = re.compile(r'import_module\(\s*"([A-Za-z0-9_.]+)"\s*\)')
+
+
+def bundled_slave_class(unzip_dir: Path, model_name: str) -> type:
+    """The slave class an unzipped FMU runs, imported from its ``resources/`` bundle.
+
+    The entry script (``resources/<Model>_<hash>.py``, named in
+    ``slavemodule.txt``) subclasses ``<bundle>.fmus.models.<module>.<Model>``;
+    the bundle's package name carries the hash of its sources, so it cannot
+    collide with the working tree's packages or another build.
+    """
+    res = Path(unzip_dir) / "resources"
+    entry = res / ((res / "slavemodule.txt").read_text().strip() + ".py")
+    m = _ENTRY.search(entry.read_text())
+    if m is None:
+        raise BenchError(f"{entry}: cannot find the bundled slave module")
+    if str(res) not in sys.path:
+        sys.path.insert(0, str(res))
+    return getattr(importlib.import_module(m.group(1)), model_name)
+
+
+def _convert(port_type: str, value: Any) -> Any:
+    # what the master's set_values and the slave's setter do to a start value
+    return {"Real": float, "Integer": int, "Boolean": bool, "String": str}[port_type](value)
+
+
+# --------------------------------------------------------------------------
+# components of the monolithic loop: each mirrors its slave's setup()/step()
+
+
+@dataclass
+class _Comp:
+    name: str
+    inputs: list[str]  # Real input names, in port order
+    outputs: list[str]  # Real output names, in port order
+    u: np.ndarray = field(init=False)
+    y: np.ndarray = field(init=False)
+    slave: Any = None
+
+    def __post_init__(self):
+        self.u = np.zeros(len(self.inputs))
+        self.y = np.zeros(len(self.outputs))
+        self.iu = {n: i for i, n in enumerate(self.inputs)}
+        self.iy = {n: i for i, n in enumerate(self.outputs)}
+
+    def uslice(self, base: str, n: int) -> slice:
+        a = self.iu[f"{base}[1]"]
+        return slice(a, a + n)
+
+    def yslice(self, base: str, n: int) -> slice:
+        a = self.iy[f"{base}[1]"]
+        return slice(a, a + n)
+
+
+class _PlantComp(_Comp):
+    def setup(self, t0: float) -> None:
+        s, api = self.slave, self.api
+        self.PlantInputs = api.PlantInputs
+        self.plant = s.make_plant()
+        self.x = np.asarray(self.plant.initial_state(s.vec("eta0"), s.vec("nu0")), dtype=float)
+        self.i_r, self.i_s, self.i_p = (self.iu[n] for n in ("rudder", "stern_plane",
+                                                              "propeller_rpm"))
+        self.s_tau, self.s_cur = self.uslice("tau_ext", 6), self.uslice("current_ned", 3)
+        self.s_eta, self.s_nu = self.yslice("eta", 6), self.yslice("nu", 6)
+        self.s_etad = self.yslice("eta_dot", 6)
+        self.o_scalars = [self.iy[n] for n in ("depth", "speed", "rudder_actual",
+                                               "stern_plane_actual", "propeller_rpm_actual")]
+        self._write(self._inputs())
+
+    def _inputs(self):
+        u = self.u
+        return self.PlantInputs(rudder=float(u[self.i_r]), stern_plane=float(u[self.i_s]),
+                                propeller_rpm=float(u[self.i_p]), tau_ext=u[self.s_tau].copy(),
+                                current_ned=u[self.s_cur].copy())
+
+    def _write(self, inputs) -> None:
+        o = self.plant.outputs(self.x, inputs)
+        y = self.y
+        y[self.s_eta] = o.eta
+        y[self.s_nu] = o.nu
+        y[self.s_etad] = o.eta_dot
+        d, sp, ra, sa, pa = self.o_scalars
+        y[d], y[sp], y[ra], y[sa], y[pa] = (o.depth, o.speed, o.rudder_actual,
+                                            o.stern_plane_actual, o.propeller_rpm_actual)
+
+    def step(self, t: float, h: float) -> None:
+        inputs = self._inputs()
+        self.x = np.asarray(self.plant.step(self.x, inputs, grid_time(t), h), dtype=float)
+        self._write(inputs)
+
+
+class _ControllerComp(_Comp):
+    def setup(self, t0: float) -> None:
+        s, api = self.slave, self.api
+        self.Measurement, self.Reference = api.Measurement, api.Reference
+        self.ctrl = s.make_controller()
+        self.state = self.ctrl.initial_state()
+        self.s_in = [self.uslice(b, 6) for b in ("eta", "eta_dot", "nu", "eta_d", "eta_d_dot",
+                                                  "eta_d_ddot")]
+        self.i_ud = self.iu["u_d"]
+        self.s_tau, self.s_s = self.yslice("tau", 6), self.yslice("s", 6)
+        self.s_fh = self.yslice("f_hat", 6)
+        self.o_scalars = [self.iy[n] for n in ("rudder", "stern_plane", "propeller_rpm",
+                                               "W_norm", "theta_d")]
+        meas, ref = self._inputs()
+        _, out = self.ctrl.step(self.state, meas, ref, s.start_time, 0.0)
+        self._write(out)
+
+    def _inputs(self):
+        u = self.u
+        a, b, c, d, e, f = (u[s].copy() for s in self.s_in)
+        return (self.Measurement(eta=a, eta_dot=b, nu=c),
+                self.Reference(eta_d=d, eta_d_dot=e, eta_d_ddot=f, u_d=float(u[self.i_ud])))
+
+    def _write(self, out) -> None:
+        y = self.y
+        y[self.s_tau] = out.tau
+        y[self.s_s] = out.s
+        y[self.s_fh] = out.f_hat
+        r, sp, p, w, th = self.o_scalars
+        y[r], y[sp], y[p], y[w], y[th] = (out.rudder, out.stern_plane, out.propeller_rpm,
+                                          out.W_norm, out.theta_d)
+
+    def step(self, t: float, h: float) -> None:
+        meas, ref = self._inputs()
+        self.state, out = self.ctrl.step(self.state, meas, ref, grid_time(t), h)
+        self._write(out)
+
+
+class _ReferenceComp(_Comp):
+    def setup(self, t0: float) -> None:
+        s = self.slave
+        self.traj = s.make_trajectory()
+        self.ref_state = self.traj.initial_state() if hasattr(self.traj, "initial_state") \
+            else None
+        self.s_eta = self.uslice("eta", 6)
+        self.s_d, self.s_dd = self.yslice("eta_d", 6), self.yslice("eta_d_dot", 6)
+        self.s_ddd, self.i_ud = self.yslice("eta_d_ddot", 6), self.iy["u_d"]
+        v = s.v
+        self.ud_override = (v["u_d_set"] if v["trajectory"] == "waypoints"
+                            and v["u_d_set"] != -1.0 else None)
+        self._write(s.start_time)
+
+    def _write(self, t: float) -> None:
+        eta = self.u[self.s_eta].copy()
+        if self.ref_state is None:
+            ref = self.traj.evaluate(t, eta)
+        else:
+            self.ref_state, ref = self.traj.step(self.ref_state, t, eta)
+        y = self.y
+        y[self.s_d] = ref.eta_d
+        y[self.s_dd] = ref.eta_d_dot
+        y[self.s_ddd] = ref.eta_d_ddot
+        y[self.i_ud] = ref.u_d if self.ud_override is None else self.ud_override
+
+    def step(self, t: float, h: float) -> None:
+        self._write(grid_time(t + h))
+
+
+class _CurrentComp(_Comp):
+    def setup(self, t0: float) -> None:
+        s = self.slave
+        self.model = s.make_model()
+        self.state = replace(self.model.initial_state(), t=s.start_time)
+        if type(self.model).__name__ == "ScheduledCurrent":  # its row at the start time
+            self.state = replace(self.model.step(self.state, 0.0, s.start_time)[0], k=0)
+        self.s_c = self.yslice("current_ned", 3)
+        self.i_sp, self.i_dir = self.iy["current_speed"], self.iy["current_direction"]
+        self._write(self.model.current(self.state))
+
+    def _write(self, c) -> None:
+        y = self.y
+        y[self.s_c] = c
+        y[self.i_sp], y[self.i_dir] = self.state.speed, self.state.direction
+
+    def step(self, t: float, h: float) -> None:
+        self.state, c = self.model.step(self.state, h, t_new=grid_time(t + h))
+        self._write(c)
+
+
+def _kind(cls: type) -> type[_Comp]:
+    for attr, kind in (("make_plant", _PlantComp), ("make_controller", _ControllerComp),
+                       ("make_trajectory", _ReferenceComp), ("make_model", _CurrentComp)):
+        if hasattr(cls, attr):
+            return kind
+    raise BenchError(f"{cls.__name__}: not a plant, controller, reference or current FMU; "
+                     "the monolithic loop knows only those")
+
+
+class MonolithicLoop:
+    """Scenario components as library objects in a plain loop (no FMI); same results as the master.
+
+    Mirrors ``scenarios.master.Master`` for a bound scenario: start values,
+    then initial propagation from the outputs held before initialisation
+    (zero), then each component's set-up (its initial outputs), then per step
+    ``k`` (``t = t0 + k h`` from the counter), Jacobi: every due component
+    takes its inputs from the outputs at ``t_k``, then every due component
+    steps. Step multiples as in the master; events only on Real inputs.
+    ``library="fmu"`` takes the code bundled in each FMU; ``"repo"`` the
+    working tree's ``fmus.models`` classes (no FMU file needed but the
+    interfaces).
+    """
+
+    def __init__(self, scenario: Scenario, fmus: FmuSet | None = None, library: str = "fmu"):
+        if scenario.simulation.algorithm != "jacobi":
+            raise BenchError(f"algorithm {scenario.simulation.algorithm!r}: the monolithic "
+                             "loop does Jacobi only")
+        b = scenario.binding
+        sim = scenario.simulation
+        self.t0, self.h, self.n_steps = float(sim.start), float(sim.step), sim.n_steps
+        self.every = scenario.outputs.every
+        self.comps: dict[str, _Comp] = {}
+        fmus = fmus or FmuSet()
+        for name in scenario.components:
+            iface = b.interfaces[name]
+            if library == "fmu":
+                cls = bundled_slave_class(fmus.unzip(b.fmus[name]), iface.model_name)
+            elif library == "repo":
+                cls = _repo_slave_class(iface.model_name)
+            else:
+                raise ValueError(f"library {library!r}: allowed 'fmu', 'repo'")
+            pkg = cls.__module__.split(".fmus.")[0] + "." if ".fmus." in cls.__module__ else ""
+            ports = cls.PORTS
+            real_in = [p.name for p in ports if p.causality == "input" and p.type == "Real"]
+            real_out = [p.name for p in ports if p.causality == "output" and p.type == "Real"]
+            comp = _kind(cls)(name, real_in, real_out)
+            comp.api = _Api(pkg)
+            slave = cls(instance_name=name)
+            by_name = {p.name: p for p in ports}
+            for var, value in b.starts.get(name, {}).items():
+                slave.v[var] = _convert(by_name[var].type, value)
+            slave.setup_experiment(self.t0, self.t0 + self.n_steps * self.h)
+            problems = slave.check_parameters()
+            if problems:
+                raise BenchError(f"{name}: " + "; ".join(problems))
+            for i, n in enumerate(real_in):
+                comp.u[i] = slave.v[n]
+            comp.slave = slave
+            self.comps[name] = comp
+        self.mult = {n: c.step_multiple for n, c in scenario.components.items()}
+        # the signal vector: every component's outputs, concatenated
+        offset, pos = {}, 0
+        for n, c in self.comps.items():
+            offset[n] = pos
+            pos += len(c.outputs)
+        self.Y = np.zeros(pos)
+        self._dst: dict[str, list[int]] = {n: [] for n in self.comps}
+        self._src: dict[str, list[int]] = {n: [] for n in self.comps}
+        for con in b.connections:
+            self._dst[con.dst].append(self.comps[con.dst].iu[con.dst_var])
+            self._src[con.dst].append(offset[con.src] + self.comps[con.src].iy[con.src_var])
+        self._offset = offset
+        self.events: dict[int, list[tuple[str, int, float]]] = {}
+        for k, comp, var, v in b.events:
+            c = self.comps[comp]
+            if var not in c.iu:
+                raise BenchError(f"event on {comp}.{var}: the monolithic loop applies events "
+                                 "to Real inputs only")
+            self.events.setdefault(k, []).append((comp, c.iu[var], float(v)))
+        self.outputs = list(b.outputs)
+        self.columns = [f"{c}.{v}" for c, v in self.outputs]
+        self._rec = np.array([offset[c] + self.comps[c].iy[v] for c, v in self.outputs],
+                             dtype=np.intp)
+        n_rows = self.n_steps // self.every + 1
+        self.time = self.t0 + np.arange(n_rows) * self.every * self.h
+        self.data = np.full((n_rows, len(self.outputs)), np.nan)
+        self.row = 0
+
+    def _publish(self, name: str) -> None:
+        a = self._offset[name]
+        c = self.comps[name]
+        self.Y[a:a + len(c.y)] = c.y
+
+    def _gather(self, name: str) -> None:
+        if self._dst[name]:
+            self.comps[name].u[self._dst[name]] = self.Y[self._src[name]]
+
+    def initialize(self) -> None:
+        # inputs in initialisation mode: the outputs held before set-up (zeros)
+        for n in self.comps:
+            self._gather(n)
+        for n, c in self.comps.items():
+            c.setup(self.t0)
+            self._publish(n)
+        self.data[0] = self.Y[self._rec]
+        self.row = 1
+
+    def loop(self) -> None:
+        Y, h, t0, every = self.Y, self.h, self.t0, self.every
+        plan = []
+        for n, c in self.comps.items():
+            a = self._offset[n]
+            dst = np.asarray(self._dst[n], dtype=np.intp)
+            src = np.asarray(self._src[n], dtype=np.intp)
+            plan.append((c, c.u, dst, src, len(dst) > 0, c.y, a, a + len(c.y), self.mult[n]))
+        rec, data, events = self._rec, self.data, self.events
+        for k in range(self.n_steps):
+            t = t0 + k * h
+            if k in events:
+                for comp, i, v in events[k]:
+                    self.comps[comp].u[i] = v
+            for _c, u, dst, src, has_in, _y, _a, _b, m in plan:
+                if has_in and k % m == 0:
+                    u[dst] = Y[src]
+            for c, _u, _dst, _src, _has_in, y, a, b, m in plan:
+                if k % m == 0:
+                    c.step(t, m * h)
+                if (k + 1) % m == 0:
+                    Y[a:b] = y
+            if (k + 1) % every == 0:
+                data[self.row] = Y[rec]
+                self.row += 1
+
+    def run(self) -> Result:
+        w0 = time.perf_counter()
+        self.initialize()
+        self.loop()
+        wall = time.perf_counter() - w0
+        return Result(columns=self.columns, time=self.time, data=self.data, n_rows=self.row,
+                      status="completed", steps_done=self.n_steps,
+                      t_end=self.t0 + self.n_steps * self.h, wall_time=wall)
+
+
+class _Api:
+    """The library classes a component builds its calls from, in the same bundle as its code."""
+
+    def __init__(self, pkg: str):
+        self.pkg = pkg
+
+    @property
+    def PlantInputs(self):  # noqa: N802 (a class)
+        return importlib.import_module(self.pkg + "plant.interface").PlantInputs
+
+    @property
+    def Measurement(self):  # noqa: N802
+        return importlib.import_module(self.pkg + "controller.api").Measurement
+
+    @property
+    def Reference(self):  # noqa: N802
+        return importlib.import_module(self.pkg + "controller.api").Reference
+
+
+_REPO_MODULES = {"RemusPlant": "remus_plant", "RemusFossenPlant": "fossen_plant",
+                 "RbfSmcController": "rbf_smc", "PidController": "pid",
+                 "ComputedTorqueController": "computed_torque", "Reference": "reference",
+                 "OceanCurrent": "ocean_current"}
+
+
+def _repo_slave_class(model_name: str) -> type:
+    if model_name not in _REPO_MODULES:
+        raise BenchError(f"{model_name}: no slave class in fmus.models for it; allowed: "
+                         + ", ".join(_REPO_MODULES))
+    return getattr(importlib.import_module(f"fmus.models.{_REPO_MODULES[model_name]}"),
+                   model_name)
+
+
+# --------------------------------------------------------------------------
+# timed runs
+
+
+@dataclass
+class Timing:
+    label: str
+    wall: float  # s, the stepping loop only
+    cpu: float  # s, process CPU over the loop
+    init: float  # s, instantiate + initialise (not in wall)
+    sim_time: float  # s simulated
+    steps: int
+    components: int
+    result: Result | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def wall_per_sim_s(self) -> float:
+        return self.wall / self.sim_time
+
+    @property
+    def rtf(self) -> float:
+        return self.sim_time / self.wall if self.wall > 0 else math.inf
+
+
+def load(name: str, fmu_dir: str | Path, stop: float | None = None) -> Scenario:
+    path = Path(name) if name.endswith(".toml") else HERE / f"{name}.toml"
+    ov = [] if stop is None else [f"simulation.stop={stop!r}"]
+    return load_scenario(path, overrides=ov, fmu_dir=fmu_dir)
+
+
+def time_monolithic(sc: Scenario, fmus: FmuSet, library: str = "fmu") -> Timing:
+    w0 = time.perf_counter()
+    loop = MonolithicLoop(sc, fmus, library)
+    loop.initialize()
+    init = time.perf_counter() - w0
+    w0, c0 = time.perf_counter(), time.process_time()
+    loop.loop()
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    res = Result(columns=loop.columns, time=loop.time, data=loop.data, n_rows=loop.row,
+                 status="completed", steps_done=loop.n_steps,
+                 t_end=loop.t0 + loop.n_steps * loop.h, wall_time=wall)
+    return Timing("(a) monolithic", wall, cpu, init, loop.n_steps * loop.h, loop.n_steps,
+                  len(loop.comps), res)
+
+
+def time_master(sc: Scenario, fmus: FmuSet) -> Timing:
+    w0 = time.perf_counter()
+    m, _ = master_for(sc, fmus=fmus)
+    try:
+        m.initialize()
+        init = time.perf_counter() - w0
+        w0, c0 = time.perf_counter(), time.process_time()
+        m._loop()
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    finally:
+        m._shutdown()
+    res = Result(columns=m.columns, time=m._time, data=m._data, n_rows=m._row,
+                 status="completed", steps_done=m.n_steps, t_end=m.t_stop, wall_time=wall)
+    return Timing("(b) master+FMUs", wall, cpu, init, m.n_steps * m.h, m.n_steps,
+                  len(m.slaves), res)
+
+
+def time_libcosim(sc: Scenario, work: Path, compare: Result | None = None) -> Timing:
+    """libcosim on the scenario's exported OspSystemStructure.xml, in this process.
+
+    Two time series (the first two recorded outputs) are observed and
+    compared with ``compare`` (the master's result), from step 1 on
+    (libcosimpy returns no sample for step 0).
+    """
+    import zipfile
+
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from .export import export_ssp
+
+    ssp = export_ssp(sc, work / f"{sc.name}.ssp")
+    folder = work / f"{sc.name}_ssp"
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(folder)
+    n = sc.simulation.n_steps
+    log_output_level(CosimLogLevel.WARNING)
+    w0 = time.perf_counter()
+    ex = CosimExecution.from_osp_config_file(str(folder / "OspSystemStructure.xml"))
+    names = [f"{c}.{v}" for c, v in sc.binding.outputs[:2]]
+    obs = CosimObserver.create_time_series(buffer_size=n + 2)
+    ex.add_observer(obs)
+    refs = {}
+    for info in ex.slave_infos():
+        comp = info.name.decode()
+        idx = ex.slave_index_from_instance_name(comp)
+        for v in ex.slave_variables(idx):
+            refs[f"{comp}.{v.name.decode()}"] = (idx, v.reference)
+    for nm in names:
+        obs.start_time_series(*refs[nm], CosimVariableType.REAL)
+    init = time.perf_counter() - w0
+    w0, c0 = time.perf_counter(), time.process_time()
+    ok = ex.step(n)  # initialisation happens in the first step call
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    if not ok:
+        raise BenchError(f"libcosim failed: {ex.status()}")
+    extra = {}
+    if compare is not None:
+        worst = 0.0
+        for nm in names:
+            _t, steps, v = obs.time_series_real_samples(*refs[nm], from_step=1, sample_count=n)
+            ref = compare.column(nm)[np.asarray(steps, dtype=np.intp)]
+            worst = max(worst, float(np.max(np.abs(np.asarray(v) - ref))))
+        extra["max_diff_vs_master"] = worst
+        extra["compared"] = names
+    return Timing("(c) libcosim", wall, cpu, init, n * sc.simulation.step, n,
+                  len(sc.components), None, extra)
+
+
+def same_trajectories(a: Result, b: Result) -> tuple[bool, float]:
+    """(bit for bit, max |a - b|) over every recorded row and column."""
+    if a.columns != b.columns or a.n_rows != b.n_rows:
+        raise BenchError(f"results differ in shape: {a.n_rows} x {len(a.columns)} against "
+                         f"{b.n_rows} x {len(b.columns)}")
+    x, y = a.values, b.values
+    return bool(np.array_equal(x, y)), float(np.max(np.abs(x - y))) if x.size else 0.0
+
+
+def peak_memory(run, storage_bytes: int) -> dict[str, float]:
+    """tracemalloc peak of ``run()`` (Python and numpy allocations) and its part beyond storage."""
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        run()
+        cur, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return {"peak_mb": (peak - base) / 1e6, "storage_mb": storage_bytes / 1e6,
+            "beyond_storage_mb": (peak - base - storage_bytes) / 1e6}
+
+
+# --------------------------------------------------------------------------
+# profile: where the time goes
+
+
+_CATEGORIES = (
+    ("plant (library)", ("/plant/",)),
+    ("controller (library)", ("/controller/",)),
+    ("FMI get/set (pythonfmu)", ("pythonfmu/fmi2slave.py",)),
+    ("FMU slave wrappers (fmus/)", ("/fmus/",)),
+    ("master loop (scenarios/master.py)", ("scenarios/master.py",)),
+    ("bench loop (scenarios/bench.py)", ("scenarios/bench.py",)),
+)
+
+
+def profile_breakdown(fn) -> tuple[dict[str, float], float, pstats.Stats]:
+    """Run ``fn`` under cProfile; own time per category (numpy and builtins go to 'other')."""
+    pr = cProfile.Profile()
+    pr.enable()
+    fn()
+    pr.disable()
+    st = pstats.Stats(pr)
+    cats: dict[str, float] = {c: 0.0 for c, _ in _CATEGORIES}
+    cats["numpy, builtins, other"] = 0.0
+    total = 0.0
+    for (file, _line, _fn), (_cc, _nc, tt, _ct, _callers) in st.stats.items():
+        total += tt
+        for c, pats in _CATEGORIES:
+            if any(p in file for p in pats):
+                cats[c] += tt
+                break
+        else:
+            cats["numpy, builtins, other"] += tt
+    return cats, total, st
+
+
+# --------------------------------------------------------------------------
+# the command
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    return f"{os.cpu_count()} cores, {model}, Python {platform.python_version()}, {load_text()}"
+
+
+def load_text() -> str:
+    try:
+        one, five, fifteen = os.getloadavg()
+        return f"load average {one:.2f} {five:.2f} {fifteen:.2f} (1, 5, 15 min)"
+    except OSError:
+        return "load average unknown"
+
+
+def _verdict(ok: bool) -> str:
+    return "PASS" if ok else "MISS"
+
+
+def _row(t: Timing, base: Timing | None) -> str:
+    ratio = f"{t.wall / base.wall:6.2f}" if base is not None else "     -"
+    return (f"  {t.label:18s} {t.wall:8.3f} s {t.cpu:8.3f} s {t.wall_per_sim_s * 1e3:9.2f} ms "
+            f"{t.rtf:8.1f}x {ratio}   init {t.init:.2f} s")
+
+
+def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
+                   fmus: FmuSet, work: Path, out=print) -> dict[str, Any]:
+    """Every selected measurement for one scenario; prints as it goes, returns the figures."""
+    sc = load(name, fmu_dir, stop)
+    n_comp, n = len(sc.components), sc.simulation.n_steps
+    figs: dict[str, Any] = {"scenario": name, "stop": stop, "steps": n, "components": n_comp}
+    out(f"\n== {name}: {stop:g} s at {sc.simulation.step:g} s ({n} steps), {n_comp} components")
+    if "compare" in what:
+        a = time_monolithic(sc, fmus)
+        b = time_master(sc, fmus)
+        same, diff = same_trajectories(a.result, b.result)
+        try:
+            c = time_libcosim(sc, work, compare=b.result)
+        except Exception as e:  # an optional host: report it, keep the other figures
+            c = None
+            out(f"  (c) libcosim: not run ({type(e).__name__}: {e})")
+        out(f"  {'':18s} {'loop wall':>10s} {'loop CPU':>10s} {'per sim s':>12s} "
+            f"{'RT factor':>9s} {'/ (a)':>6s}")
+        for t in (a, b, c):
+            if t is not None:
+                out(_row(t, a))
+        fmi_us = (b.wall - a.wall) / (n_comp * n) * 1e6
+        fmi_cpu_us = (b.cpu - a.cpu) / (n_comp * n) * 1e6
+        out(f"  (a) vs (b) trajectories: {'bit for bit' if same else 'DIFFER'} "
+            f"(max |a - b| = {diff:.3g} over {a.result.n_rows} rows x "
+            f"{len(a.result.columns)} columns)")
+        if c is not None and "max_diff_vs_master" in c.extra:
+            out(f"  (c) vs (b): max |c - b| = {c.extra['max_diff_vs_master']:.3g} on "
+                f"{', '.join(c.extra['compared'])}")
+        out(f"  FMI overhead ((b) - (a)) per component per step: {fmi_us:.1f} us wall, "
+            f"{fmi_cpu_us:.1f} us CPU")
+        ratio, cpu_ratio = b.wall / a.wall, b.cpu / a.cpu
+        out(f"  target (b)/(a) <= {TARGET_RATIO}: {ratio:.2f} wall, {cpu_ratio:.2f} CPU "
+            f"-> {_verdict(ratio <= TARGET_RATIO)}")
+        if name in TARGET_WALL and math.isclose(stop, BENCH_STOP):
+            tw = TARGET_WALL[name]
+            out(f"  target (b) 100 s in <= {tw} s wall: {b.wall:.2f} s (CPU {b.cpu:.2f} s) "
+                f"-> {_verdict(b.wall <= tw)}")
+        figs.update(a_wall=a.wall, a_cpu=a.cpu, b_wall=b.wall, b_cpu=b.cpu,
+                    c_wall=None if c is None else c.wall, ratio=ratio, cpu_ratio=cpu_ratio,
+                    fmi_us=fmi_us, fmi_cpu_us=fmi_cpu_us, bit_for_bit=same, max_diff=diff)
+    if "overhead" in what:
+        o = measure_overhead(sc)
+        us = o["us_per_component_step"]
+        out(f"  master's own overhead (null components, best of 3): {us:.2f} us per component "
+            f"per step; target <= {TARGET_MASTER_US:g} us -> {_verdict(us <= TARGET_MASTER_US)}")
+        figs["master_us"] = us
+    if "growth" in what:
+        stops = [s for s in GROWTH_STOPS if s <= stop] or [stop / 4, stop / 2, stop]
+        if len(stops) < 3:
+            stops = [stop / 4, stop / 2, stop]
+        rows = []
+        for s in stops:
+            sc_s = load(name, fmu_dir, s)
+            rows.append((s, time_monolithic(sc_s, fmus), time_master(sc_s, fmus)))
+        out("  growth with simulated time (loop CPU s; wall in brackets):")
+        for s, ta, tb in rows:
+            out(f"    {s:7g} s: (a) {ta.cpu:7.3f} [{ta.wall:7.3f}]   (b) {tb.cpu:7.3f} "
+                f"[{tb.wall:7.3f}]")
+        for lab, idx in (("(a)", 1), ("(b)", 2)):
+            (s0, *r0), (s1, *r1), (s2, *r2) = rows
+            slope1 = (r1[idx - 1].cpu - r0[idx - 1].cpu) / (s1 - s0)
+            slope2 = (r2[idx - 1].cpu - r1[idx - 1].cpu) / (s2 - s1)
+            sr = slope2 / slope1 if slope1 > 0 else math.inf
+            out(f"    {lab} slope {s1:g}-{s2:g} s / slope {s0:g}-{s1:g} s = {sr:.2f} "
+                f"(linear: 1; {_verdict(0.75 <= sr <= 1.33)} within 0.75-1.33)")
+            figs[f"slope_ratio_{lab}"] = sr
+    if "memory" in what:
+        half = load(name, fmu_dir, stop / 2)
+        for lab, make in (("(a)", lambda s: (lambda: MonolithicLoop(s, fmus).run())),
+                          ("(b)", lambda s: (lambda: _master_run(s, fmus)))):
+            res = []
+            for s in (half, sc):
+                cols = len(s.binding.outputs)
+                rows_ = s.simulation.n_steps // s.outputs.every + 1
+                res.append(peak_memory(make(s), 8 * (rows_ * cols + rows_)))
+            growth = res[1]["beyond_storage_mb"] - res[0]["beyond_storage_mb"]
+            out(f"  memory {lab}: tracemalloc peak {res[0]['peak_mb']:.2f} MB ({stop / 2:g} s), "
+                f"{res[1]['peak_mb']:.2f} MB ({stop:g} s); result storage "
+                f"{res[1]['storage_mb']:.2f} MB; beyond storage {res[0]['beyond_storage_mb']:.2f}"
+                f" -> {res[1]['beyond_storage_mb']:.2f} MB (growth {growth:+.3f} MB: "
+                f"{_verdict(abs(growth) < 0.5)} flat within 0.5 MB)")
+            figs[f"mem_{lab}"] = res
+    if "profile" in what:
+        for lab, fn in (("(a) monolithic", lambda: MonolithicLoop(sc, fmus).run()),
+                        ("(b) master+FMUs", lambda: _master_run(sc, fmus))):
+            cats, total, _st = profile_breakdown(fn)
+            out(f"  profile {lab} (cProfile own time, us per step; profiling inflates "
+                f"everything by ~2x): total {total / n * 1e6:.0f}")
+            for c, v in sorted(cats.items(), key=lambda kv: -kv[1]):
+                if v > 0:
+                    out(f"    {c:36s} {v / n * 1e6:8.1f} us  {100 * v / total:5.1f} %")
+    return figs
+
+
+def _master_run(sc: Scenario, fmus: FmuSet) -> None:
+    m, _ = master_for(sc, fmus=fmus)
+    m.initialize()
+    try:
+        m._loop()
+    finally:
+        m._shutdown()
+
+
+def _parse_what(items: list[str] | None) -> tuple[set[str], dict[str, str]]:
+    """``--what`` words, and ``key=value`` settings (stop=, scenarios=a,b)."""
+    what: set[str] = set()
+    opts: dict[str, str] = {}
+    for it in items or []:
+        if "=" in it:
+            k, v = it.split("=", 1)
+            if k not in ("stop", "scenarios"):
+                raise BenchError(f"--what {it!r}: unknown setting {k!r}; allowed: stop=SECONDS, "
+                                 "scenarios=NAME[,NAME]")
+            opts[k] = v
+        elif it == "all":
+            what |= set(WHAT)
+        elif it in WHAT:
+            what.add(it)
+        else:
+            raise BenchError(f"--what {it!r}: allowed {', '.join(WHAT)}, all, stop=SECONDS, "
+                             "scenarios=NAME[,NAME]")
+    return what or set(DEFAULT_WHAT), opts
+
+
+def cli_bench(args) -> int:
+    """``remus-cosim bench [--fmu-dir DIR] [--what compare overhead growth memory profile
+    stop=100 scenarios=paper_steering,remus6dof_depth_heading]``."""
+    try:
+        what, opts = _parse_what(getattr(args, "what", None))
+        stop = float(getattr(args, "stop", None) or opts.get("stop", BENCH_STOP))
+        if not (stop > 0 and math.isfinite(stop)):
+            raise BenchError(f"stop={stop!r}: must be a positive number of seconds")
+    except (BenchError, ValueError) as e:
+        print(f"remus-cosim bench: {e}", file=sys.stderr)
+        return 2
+    names = opts.get("scenarios", ",".join(BENCH_SCENARIOS)).split(",")
+    fmu_dir = Path(getattr(args, "fmu_dir", None) or "build/fmus")
+    print(f"remus-cosim bench on {machine()}")
+    print("  other jobs on this machine slow the wall-clock figures; loop CPU is this "
+          "process's own time; ratios come from one run")
+    fmus = FmuSet()
+    status = 0
+    with tempfile.TemporaryDirectory(prefix="remus-bench-") as work:
+        for name in names:
+            try:
+                bench_scenario(name, fmu_dir, what, stop, fmus, Path(work))
+            except Exception as e:
+                from .schema import ScenarioError
+
+                if isinstance(e, ScenarioError | BenchError):
+                    print(f"remus-cosim bench: {name}: {e}", file=sys.stderr)
+                    status = 2
+                else:
+                    raise
+    fmus.close()
+    print(f"\n(at the end: {load_text()})")
+    return status
