@@ -128,3 +128,16 @@ def test_los_waypoints_fly_the_legs_on_prestero_6dof():
             cross.append(y.eta[0] - 30.0)  # on the second leg, x should be 30
     assert gs.k == 1 and len(cross) > 100
     assert np.max(np.abs(cross[-100:])) < 0.5
+
+
+def test_auv_6dof_gains_stabilise_the_linearised_vehicle():
+    from controller.design import closed_loop_max_real, linearise, trim_level_flight
+
+    x0, u0, z = trim_level_flight(P, 1.5)
+    A, _ = linearise(P, x0, u0)
+    assert np.linalg.eigvals(A).real.max() > 0.5  # open loop unstable (notes: remus-models)
+    assert -0.16 < z[5] < -0.15  # the stern plane needed to hold trim, rad
+    lam, kv = AUV_6DOF.Lambda, AUV_6DOF.Kv
+    assert closed_loop_max_real(P, lam, kv, AUV_6DOF.depth_loop.lookahead) < -0.03
+    # the first, untuned gains were not stable
+    assert closed_loop_max_real(P, (1.0, 1.0, 0.5), (20.0, 10.0, 10.0)) > 0.0
