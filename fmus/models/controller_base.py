@@ -102,6 +102,13 @@ CONTROLLER_COMMON_PARAMETERS: tuple[Port, ...] = (
 )
 
 
+E_MAX_PORTS: tuple[Port, ...] = vector(
+    "e_max", "parameter", ETA_LABELS, "1",
+    "Clip of the error e inside s and the P/I terms, s = de + Lambda clip(e, +/-e_max) "
+    "(m or rad); -1: the mode preset (auv_6dof: [-, 0.2, 0.2] on pitch and heading, else "
+    "none); 0: no clip", start=-1.0, min=-1.0)
+
+
 def per_dof(v: np.ndarray, channels: tuple[int, ...], preset, name: str, sentinel=-1.0):
     """Per-channel array from a per-DOF parameter vector; ``sentinel`` entries take the preset."""
     preset = np.broadcast_to(np.asarray(preset, dtype=float), (len(channels),))
@@ -143,6 +150,26 @@ class ControllerSlave(PortSlave):
                                           for f in fields(DepthToPitch)}),
             "alloc": alloc if v["mode"] == "auv_6dof" else None,
         }
+
+    def e_max(self, preset) -> np.ndarray | None:
+        """Per-channel e_max from the e_max[1..6] ports: -1 preset, 0 no clip (inf)."""
+        ch = self.channels()
+        pre = np.full(len(ch), np.inf) if preset is None else \
+            np.broadcast_to(np.asarray(preset, dtype=float), (len(ch),))
+        v = self.vec("e_max")
+        out = []
+        for k, i in enumerate(ch):
+            x = float(v[i])
+            if x == -1.0:
+                out.append(float(pre[k]))
+            elif x == 0.0:
+                out.append(np.inf)
+            elif x < 0.0:
+                raise ParameterProblem(f"parameter e_max[{i + 1}] = {x!r} is negative "
+                                       "(-1: preset, 0: no clip)")
+            else:
+                out.append(x)
+        return None if preset is None and np.all(np.isinf(out)) else np.array(out)
 
     def measurement(self) -> tuple[Measurement, Reference]:
         meas = Measurement(eta=self.vec("eta"), eta_dot=self.vec("eta_dot"), nu=self.vec("nu"))

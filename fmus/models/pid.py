@@ -17,6 +17,7 @@ from ..ports import ETA_LABELS, Port, vector
 from .controller_base import (
     CONTROLLER_COMMON_PARAMETERS,
     CONTROLLER_IO,
+    E_MAX_PORTS,
     MODE_TEXT,
     MODES,
     ControllerSlave,
@@ -57,6 +58,7 @@ actuators as in RbfSmcController.</p>
         *_gain("Kp", "Proportional gain of the channel in this slot (N/m or N m/rad)"),
         *_gain("Ki", "Integral gain (N/(m s) or N m/(rad s))"),
         *_gain("Kd", "Derivative gain (N s/m or N m s/rad)"),
+        *E_MAX_PORTS,
         *CONTROLLER_COMMON_PARAMETERS,
     )
 
@@ -64,4 +66,5 @@ actuators as in RbfSmcController.</p>
         mode = self.v["mode"]
         ch = self.channels()
         gains = {k: per_dof(self.vec(k), ch, PID_PRESETS[mode][k], k) for k in ("Kp", "Ki", "Kd")}
-        return Pid(mode=mode, **gains, **self.common_options())
+        return Pid(mode=mode, **gains, e_max=self.e_max(PID_PRESETS[mode].get("e_max")),
+                   **self.common_options())

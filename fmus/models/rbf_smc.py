@@ -18,6 +18,7 @@ from ..ports import ETA_LABELS, Port, vector
 from .controller_base import (
     CONTROLLER_COMMON_PARAMETERS,
     CONTROLLER_IO,
+    E_MAX_PORTS,
     MODE_TEXT,
     MODES,
     ControllerSlave,
@@ -96,6 +97,7 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
         Port("W_max", "parameter", "Projection bound on ||W||_F; 0: none", unit="1", start=0.0,
              min=0.0),
         Port("W0", "parameter", "Initial value of every weight", unit="1", start=0.0),
+        *E_MAX_PORTS,
         *CONTROLLER_COMMON_PARAMETERS,
     )
 
@@ -138,6 +140,7 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
         kw["sigma"] = v["sigma"]
         kw["W_max"] = v["W_max"] or None
         kw["W0"] = v["W0"]
+        kw["e_max"] = self.e_max(base.e_max)
         kw.update(self.common_options())
         if kw["tau_max"] is None:
             kw["tau_max"] = base.tau_max

@@ -299,3 +299,18 @@ def test_reference_los_waypoints_keeps_its_leg_in_the_state(make):
         state, r = traj.step(state, (k + 1) * H, eta)
         np.testing.assert_allclose(inst.get("eta_d"), r.eta_d, **TOL)
     assert state.k == 1  # the leg switched and stayed switched back at (10, 1)
+
+
+@pytest.mark.parametrize("model, lib", [
+    ("RbfSmcController", lambda e: preset("auv_6dof", e_max=e)),
+    ("PidController", lambda e: Pid(mode="auv_6dof", e_max=e)),
+])
+def test_e_max_override_reaches_the_law(make, model, lib):
+    inst = make(model, mode="auv_6dof", e_max=[-1, -1, -1, -1, 0.05, 0], **MEAS, **REF)
+    ctrl = lib(np.array([np.inf, 0.05, np.inf]))
+    state = ctrl.initial_state()
+    meas, ref = lib_inputs()
+    for k in range(2):
+        state, out = ctrl.step(state, meas, ref, k * H, H)
+        inst.step(H)
+        assert_controller_outputs(inst, out)
