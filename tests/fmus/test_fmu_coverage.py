@@ -1,0 +1,58 @@
+"""Every parameter of the wrapped libraries is an FMU parameter (issue 4: "every parameter of
+the law", "the physical coefficients tunable"), or is listed here with the reason it is not.
+A field added to a library makes this fail until the FMU maps it."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import pytest
+from fmpy import read_model_description
+
+from controller.allocation import AllocationParams
+from controller.baselines import ComputedTorque, Pid
+from controller.guidance import DepthToPitch
+from controller.rbf_smc import RbfSmc
+from plant.fossen import FossenRemus100Params
+from plant.params import COEFFICIENTS
+
+pytestmark = pytest.mark.fmu
+
+NOT_PORTS = {
+    "mode": "the String parameter mode",
+    "channels": "fixed by mode",
+    "name": "a label, not physics",
+    "centres": "n_nodes and centre_span (the paper's layout: equal rows, evenly spaced)",
+    "depth_loop": "depth_* parameters",
+    "alloc": "alloc_* parameters",
+    "params": "parameter_set (ComputedTorque's nominal model)",
+    "model": "built from mode and parameter_set",
+}
+
+
+def parameter_names(fmu_paths, model):
+    md = read_model_description(str(fmu_paths[model]))
+    return {v.name.split("[")[0] for v in md.modelVariables if v.causality == "parameter"}
+
+
+@pytest.mark.parametrize("model, cls", [
+    ("RbfSmcController", RbfSmc), ("PidController", Pid),
+    ("ComputedTorqueController", ComputedTorque),
+])
+def test_controller_fields_are_ports(fmu_paths, model, cls):
+    ports = parameter_names(fmu_paths, model)
+    missing = [f.name for f in fields(cls) if f.name not in ports and f.name not in NOT_PORTS]
+    assert missing == []
+
+
+@pytest.mark.parametrize("model", ["RbfSmcController", "PidController"])
+def test_depth_loop_and_allocation_fields_are_ports(fmu_paths, model):
+    ports = parameter_names(fmu_paths, model)
+    assert {f"depth_{f.name}" for f in fields(DepthToPitch)} <= ports
+    assert {f"alloc_{f.name}" for f in fields(AllocationParams)} <= ports
+
+
+def test_plant_coefficients_are_ports(fmu_paths):
+    assert set(COEFFICIENTS) <= parameter_names(fmu_paths, "RemusPlant")
+    assert {f.name for f in fields(FossenRemus100Params)} <= parameter_names(
+        fmu_paths, "RemusFossenPlant")
