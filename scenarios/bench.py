@@ -59,8 +59,9 @@ HERE = Path(__file__).resolve().parent
 BENCH_SCENARIOS = ("paper_steering", "remus6dof_depth_heading")
 BENCH_STOP = 100.0  # s, at the scenario's step (0.01 s)
 GROWTH_STOPS = (25.0, 50.0, 100.0)
-WHAT = ("compare", "overhead", "growth", "memory", "profile")
-DEFAULT_WHAT = ("compare", "overhead", "growth", "memory")
+WHAT = ("compare", "libcosim", "overhead", "growth", "memory", "profile")
+DEFAULT_WHAT = ("compare", "libcosim", "overhead", "growth", "memory")
+_KEEP: list = []  # libcosim executions are never destroyed (see time_libcosim)
 
 # targets (issue 7, issue 5), on this project's 2-core machine
 TARGET_RATIO = 1.3  # (b)/(a): the FMI boundary costs at most 30 %
@@ -539,6 +540,9 @@ def time_libcosim(sc: Scenario, work: Path, compare: Result | None = None) -> Ti
     w0, c0 = time.perf_counter(), time.process_time()
     ok = ex.step(n)  # initialisation happens in the first step call
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    # never destroyed: destroying the execution unloads the pythonfmu libraries while
+    # this interpreter still holds objects made through them (see master.FmuSlave.free)
+    _KEEP.append((ex, obs))
     if not ok:
         raise BenchError(f"libcosim failed: {ex.status()}")
     extra = {}
@@ -655,11 +659,12 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
         a = time_monolithic(sc, fmus)
         b = time_master(sc, fmus)
         same, diff = same_trajectories(a.result, b.result)
-        try:
-            c = time_libcosim(sc, work, compare=b.result)
-        except Exception as e:  # an optional host: report it, keep the other figures
-            c = None
-            out(f"  (c) libcosim: not run ({type(e).__name__}: {e})")
+        c = None
+        if "libcosim" in what:
+            try:
+                c = time_libcosim(sc, work, compare=b.result)
+            except Exception as e:  # an optional host: report it, keep the other figures
+                out(f"  (c) libcosim: not run ({type(e).__name__}: {e})")
         out(f"  {'':18s} {'loop wall':>10s} {'loop CPU':>10s} {'per sim s':>12s} "
             f"{'RT factor':>9s} {'/ (a)':>6s}")
         for t in (a, b, c):
@@ -766,6 +771,8 @@ def _parse_what(items: list[str] | None) -> tuple[set[str], dict[str, str]]:
         else:
             raise BenchError(f"--what {it!r}: allowed {', '.join(WHAT)}, all, stop=SECONDS, "
                              "scenarios=NAME[,NAME]")
+    if "libcosim" in what:  # (c) is shown beside (a) and (b)
+        what.add("compare")
     return what or set(DEFAULT_WHAT), opts
 
 

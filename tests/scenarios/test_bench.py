@@ -1,0 +1,120 @@
+"""The bench's monolithic loop against the master, and the bench command on a tiny run.
+
+The monolithic loop (scenarios.bench.MonolithicLoop) must give the master's
+trajectories bit for bit: same library objects (the code bundled in the
+FMUs), same Jacobi data flow, one-step delay, initial values and time grid.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmus.testing import built_fmus
+from scenarios.bench import BenchError, MonolithicLoop, _parse_what, load, same_trajectories
+from scenarios.cli import main
+from scenarios.master import FmuSet, master_for
+
+pytestmark = pytest.mark.fmu
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    paths = built_fmus(tmp_path_factory.mktemp("fmus"))
+    return next(iter(paths.values())).parent
+
+
+@pytest.fixture(scope="module")
+def fmus():
+    s = FmuSet()
+    yield s
+    s.close()
+
+
+def _master(sc, fmus):
+    m, _ = master_for(sc, fmus=fmus)
+    res = m.run()
+    assert res.status == "completed", res.message
+    return res
+
+
+@pytest.mark.parametrize("name, stop", [("paper_steering", 1.0),
+                                        ("remus6dof_depth_heading", 0.5)])
+def test_monolithic_loop_equals_master_bit_for_bit(fmu_dir, fmus, name, stop):
+    sc = load(name, fmu_dir, stop)
+    a = MonolithicLoop(sc, fmus).run()
+    b = _master(sc, fmus)
+    assert a.columns == b.columns
+    assert a.n_rows == b.n_rows == sc.simulation.n_steps + 1
+    assert np.array_equal(a.times, b.times)
+    same, diff = same_trajectories(a, b)
+    assert same, f"max |a - b| = {diff}"
+    # a closed loop that moves: the comparison is not between two constant tables
+    assert np.ptp(a.column("plant.eta[1]")) > 1e-3
+    assert np.any(a.column("controller.tau[1]") != 0.0)
+
+
+def test_monolithic_loop_sees_the_controller_one_step_late(fmu_dir, fmus):
+    # row 0 of tau is the answer to the inputs held in initialisation mode (zero), as in the
+    # master; the plant's first step runs with it, the first real command arrives at t = h
+    sc = load("paper_steering", fmu_dir, 0.05)
+    a = MonolithicLoop(sc, fmus).run()
+    tau = a.column("controller.tau[1]")
+    assert tau[0] == 0.0 and tau[1] != 0.0
+
+
+def test_a_different_trajectory_is_seen_as_different(fmu_dir, fmus):
+    sc = load("paper_steering", fmu_dir, 0.5)
+    a = MonolithicLoop(sc, fmus).run()
+    b = MonolithicLoop(sc, fmus).run()
+    assert same_trajectories(a, b)[0]
+    b.data[3, 0] = np.nextafter(b.data[3, 0], np.inf)
+    same, diff = same_trajectories(a, b)
+    assert not same and 0.0 < diff < 1e-12
+
+
+def test_what_words_and_settings():
+    what, opts = _parse_what(["growth", "stop=2", "scenarios=paper_steering"])
+    assert what == {"growth"} and opts == {"stop": "2", "scenarios": "paper_steering"}
+    assert "compare" in _parse_what(["libcosim"])[0]
+    with pytest.raises(BenchError, match="allowed compare"):
+        _parse_what(["speed"])
+    with pytest.raises(BenchError, match="unknown setting 'steps'"):
+        _parse_what(["steps=3"])
+
+
+def test_bench_command_tiny_in_process(fmu_dir, capsys):
+    status = main(["bench", "--fmu-dir", str(fmu_dir), "--what", "compare", "overhead",
+                   "growth", "memory", "profile", "stop=0.2", "scenarios=paper_steering"])
+    out = capsys.readouterr().out
+    assert status == 0, out
+    assert "(a) monolithic" in out and "(b) master+FMUs" in out
+    assert "trajectories: bit for bit" in out
+    assert "master's own overhead" in out and "us per component per step" in out
+    assert "slope" in out and "tracemalloc peak" in out
+    assert "profile (b) master+FMUs" in out and "controller (library)" in out
+    assert "load average" in out and "cores" in out
+
+
+def test_bench_command_bad_what_is_status_2(fmu_dir, capsys):
+    assert main(["bench", "--fmu-dir", str(fmu_dir), "--what", "fast"]) == 2
+    assert "allowed compare" in capsys.readouterr().err
+
+
+def test_bench_command_with_libcosim_in_its_own_process(fmu_dir):
+    # libcosim loads the FMUs' libraries itself: run it as the real command line does
+    proc = subprocess.run(
+        [sys.executable, "-m", "scenarios.cli", "bench", "--fmu-dir", str(fmu_dir), "--what",
+         "libcosim", "stop=0.1", "scenarios=remus6dof_depth_heading"],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "(c) libcosim" in proc.stdout and "not run" not in proc.stdout, proc.stdout
+    assert "(c) vs (b): max |c - b| = " in proc.stdout
