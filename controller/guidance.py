@@ -50,7 +50,8 @@ class DepthToPitch:
 
     The integral is needed because a buoyant vehicle (REMUS: B - W = 7 N) holds
     depth only flying nose down; without it the steady depth error is
-    Delta_z tan(theta_trim) (23 cm at the measured trim of -0.058 rad). The
+    Delta_z tan(theta_trim) (18 cm at Prestero's trim of -0.045 rad at 1.5 m/s,
+    controller.design.trim_level_flight). The
     integral's state lives in the controller state (``ControllerState.filt``)
     and is held while theta_d is clipped (anti-windup). Defaults (our choices):
     lookahead 4 m (about 3 hull lengths of 1.33 m, Prestero 2001), pitch limit
