@@ -19,9 +19,9 @@ so the exit status is asserted only for the FMUs that do not import scipy.
 from __future__ import annotations
 
 import csv
+import importlib.util
 import os
 import subprocess
-import sys
 import sysconfig
 from pathlib import Path
 
@@ -36,7 +36,8 @@ from plant.params import load_parameter_set
 from plant.remus6dof import Remus6DOFPlant
 
 pytestmark = [pytest.mark.interop, pytest.mark.fmu]
-ECOS = Path(sys.modules["pytest"].__file__).parents[1] / "ecospy" / "binaries" / "ecos"
+# the ecospy wheel's command-line host, found without importing ecospy
+ECOS = Path(importlib.util.find_spec("ecospy").origin).parent / "binaries" / "ecos"
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
 N, H = 20, 0.05
 IMPORTS_SCIPY = {"ComputedTorqueController"}
