@@ -115,6 +115,8 @@ def test_remus6dof_depth_heading_settles(run):
 @pytest.mark.parametrize("name", ["paper_steering", "paper_diving", "paper_diving_pd",
                                   pytest.param("remus6dof_depth_heading",
                                                marks=pytest.mark.slow),
+                                  pytest.param("remus6dof_depth_heading_fossen",
+                                               marks=pytest.mark.slow),
                                   pytest.param("remus6dof_circle", marks=pytest.mark.slow)])
 def test_matches_committed_reference_result(run, name):
     m = metrics(run(name))
