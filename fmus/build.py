@@ -178,7 +178,7 @@ code,pre{{background:#f4f4f4}}</style></head><body>
 <h1>{name}</h1>
 <p>{html.escape(cls.MODEL_DESCRIPTION)}</p>
 <p>FMI 2.0 co-simulation FMU built by remus-cosim with pythonfmu {pythonfmu.__version__}.
-It runs Python: the importing process needs a Python 3.11 interpreter with numpy
+It runs Python: the importing process needs a Python 3.11 interpreter with numpy and scipy
 (see docs/fmus.md, "Using the FMUs in other tools"). Conventions: SI units and radians;
 NED earth frame; body axes x forward, y starboard, z down;
 eta = [x, y, z, phi, theta, psi], nu = [u, v, w, p, q, r], tau = [X, Y, Z, K, M, N].

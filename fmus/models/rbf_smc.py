@@ -51,7 +51,8 @@ class RbfSmcController(ControllerSlave):
                          "law): tau = f_hat + Kv s - v, dW/dt = Gamma h s^T")
     DOC_EQUATIONS = """
 <p>Per channel i (paper Sec. 4, sign of s as in eq. 17):
-<code>e = eta_d - eta</code>, <code>s = de + Lambda e</code>,
+<code>e = eta_d - eta</code>, <code>s = de + Lambda e</code> (with e_max:
+<code>s = de + Lambda clip(e, +/-e_max)</code>),
 <code>h_j = exp(-||x - c_j||^2 / (2 b_j^2))</code> with <code>x = [e_i, de_i]</code>,
 <code>f_hat = W^T h</code>, <code>tau = f_hat + Kv s - v</code>,
 <code>v = -(eps_N + b_d) sgn(s)</code> (or sat(s/phi), tanh(s/phi)),
