@@ -141,3 +141,18 @@ def test_auv_6dof_gains_stabilise_the_linearised_vehicle():
     assert closed_loop_max_real(P, lam, kv, AUV_6DOF.depth_loop.lookahead) < -0.03
     # the first, untuned gains were not stable
     assert closed_loop_max_real(P, (1.0, 1.0, 0.5), (20.0, 10.0, 10.0)) > 0.0
+
+
+def test_closed_loop_drives_auv_6dof_only_through_the_actuators():
+    # regression: tau was once also applied as tau_ext, flying the vehicle twice
+    seen = []
+
+    class Recorder(Remus6DOFPlant):
+        def step(self, x, inputs, t, h):
+            seen.append((np.array(inputs.tau_ext), inputs.rudder, inputs.propeller_rpm))
+            return super().step(x, inputs, t, h)
+
+    ref = Constant(eta_d=(0, 0, 1.0, 0, 0, 0.3), u_d=1.5)
+    simulate(Recorder(P), AUV_6DOF.replace(alloc=ALLOC), ref, np.zeros(6), CRUISE, 0.5, 0.01)
+    assert all(np.all(t == 0) for t, _, _ in seen)
+    assert any(r != 0 for _, r, _ in seen) and any(n > 0 for _, _, n in seen)
