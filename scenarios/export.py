@@ -127,9 +127,11 @@ def _components(scenario: Scenario) -> list[_Comp]:
         starts = b.starts.get(name, {})
         connectors, start_list = [], []
         for vname, v in iface.variables.items():
-            wanted = v.causality in ("input", "output") or vname in starts or vname in used[name]
-            if not wanted:
+            needed = vname in starts or vname in used[name]
+            if not (needed or v.causality in ("input", "output")):
                 continue
+            if not needed and (v.type not in _TYPES or v.causality not in _KIND):
+                continue  # an unused port no tool here could read: leave it out
             if v.type not in _TYPES:
                 raise ExportError(f"{name}.{vname}: FMI type {v.type} has no SSP connector "
                                   f"that libcosim and Ecos read; allowed: {', '.join(_TYPES)}")
