@@ -1,4 +1,4 @@
-"""Port tables: each FMU declares its interface once, here-style, as a tuple of `Port`.
+"""Port tables: each FMU declares its interface once, as a tuple of `Port`.
 
 One table per FMU drives everything that depends on the interface: the
 pythonfmu registration (value references follow table order), the
