@@ -74,6 +74,15 @@ def test_paper_steering_converges_onto_the_circle(run):
         assert (out / f"{fig}.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
+def test_remus6dof_circle_keeps_the_paper_radius(run):
+    m = metrics(run("remus6dof_circle"))
+    ct = m["circles"]["circle"]["rms"]
+    print(f"remus6dof_circle: cross-track RMS after 60 s = {ct:.3f} m")
+    assert ct < 0.5
+    assert m["controls"]["plant.rudder_actual"]["peak_fraction_of_limit"] <= 1.0 + 1e-9
+
+
 def test_paper_diving_regulates_without_offset(run):
     out = run("paper_diving")
     t, z = column(out, "plant.eta[3]")
@@ -117,7 +126,9 @@ def test_remus6dof_depth_heading_settles(run):
                                                marks=pytest.mark.slow),
                                   pytest.param("remus6dof_depth_heading_fossen",
                                                marks=pytest.mark.slow),
-                                  pytest.param("remus6dof_circle", marks=pytest.mark.slow)])
+                                  pytest.param("remus6dof_circle", marks=pytest.mark.slow),
+                                  pytest.param("remus6dof_circle_fossen",
+                                               marks=pytest.mark.slow)])
 def test_matches_committed_reference_result(run, name):
     m = metrics(run(name))
     ref = m["reference"]
