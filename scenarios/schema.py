@@ -480,7 +480,10 @@ def _apply_overrides(data: dict, overrides, file: str) -> list[Problem]:
                                                    f"components are: {', '.join(known)}; "
                                                    "or use simulation.start/stop/step/algorithm"))
             continue
-        comps[comp].setdefault("start", {})[var] = value
+        if var in ("fmu", "step_multiple"):  # the component's own keys: swap an FMU
+            comps[comp][var] = value
+        else:
+            comps[comp].setdefault("start", {})[var] = value
     return problems
 
 
@@ -550,7 +553,9 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
 
     ``overrides`` are ``"comp.var=value"`` strings (``--set``); a value is
     parsed as TOML (``1.5``, ``"text"``, ``[1, 2]``) and falls back to a
-    string. ``simulation.stop=50`` changes the simulation table.
+    string. ``simulation.stop=50`` changes the simulation table;
+    ``controller.fmu=PidController`` and ``comp.step_multiple=2`` change the
+    component's own keys.
     FMUs named by model name are looked up as ``fmu_dir/<name>.fmu``
     (default ``build/fmus``); a value with a ``/`` or ending in ``.fmu`` is
     a path relative to the scenario file. With ``bind=False`` only the

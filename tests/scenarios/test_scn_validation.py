@@ -154,3 +154,12 @@ def test_shipped_scenarios_by_name_and_unknown_names(fmu_dir, capsys):
     assert main(["validate", "no_such_scenario", "--fmu-dir", str(fmu_dir)]) == 2
     err = capsys.readouterr().err
     assert "no_such_scenario: no such scenario file" in err and "paper_steering" in err
+
+
+def test_set_can_swap_a_components_fmu(tmp_path, fmu_dir):
+    p = write(tmp_path, "ok.toml", BASE)
+    sc = load_scenario(p, ["reference.fmu=RbfSmcController"], bind=False)
+    assert sc.components["reference"].fmu == "RbfSmcController"
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p, ["reference.fmu=RbfSmcController"], fmu_dir=fmu_dir)
+    assert "connections[1].from: unknown output 'reference.eta_d'" in str(e.value)
