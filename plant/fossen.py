@@ -733,8 +733,9 @@ class FossenRemus100Plant:
             raise ValueError(f"FossenRemus100Plant.outputs: current_ned must have shape (3,), "
                              f"got {current.shape}")
         v_r = nu[:3] - R.T @ current
+        # sqrt(v_r . v_r) is what np.linalg.norm computes, without its dispatch cost
         return PlantOutputs(eta=eta, nu=nu, eta_dot=eta_dot, depth=float(eta[2]),
-                            speed=float(np.linalg.norm(v_r)), rudder_actual=float(x[12]),
+                            speed=math.sqrt(v_r.dot(v_r)), rudder_actual=float(x[12]),
                             stern_plane_actual=float(x[13]), propeller_rpm_actual=float(x[14]))
 
 

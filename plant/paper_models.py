@@ -90,6 +90,13 @@ class DivingModel:
     def nu_current(self, eta: np.ndarray, current_ned: np.ndarray) -> np.ndarray:
         return np.array([current_ned[2] * math.cos(eta[1]), 0.0])
 
+    def kinematics(self, e1: float, e2: float, n1: float, n2: float,
+                   cur: np.ndarray) -> tuple[float, float, float, float]:
+        """Scalar ``J(eta) nu`` and ``nu - nu_current`` (the same roundings as the arrays)."""
+        ct = math.cos(e2)
+        return (0.0 + ct * n1 + 0.0 * n2, 0.0 + 0.0 * n1 + 1.0 * n2,
+                n1 - cur[2] * ct, n2 - 0.0)
+
     def make_fast_rhs(self):
         """Scalar version of ``reduced_rhs`` for this model: f(x4, tau2, current3) -> list."""
         p, u = self.params, self.u_nominal
@@ -138,6 +145,12 @@ class SteeringModel:
 
     def nu_current(self, eta: np.ndarray, current_ned: np.ndarray) -> np.ndarray:
         return np.array([current_ned[0], current_ned[1]])
+
+    def kinematics(self, e1: float, e2: float, n1: float, n2: float,
+                   cur: np.ndarray) -> tuple[float, float, float, float]:
+        """Scalar ``J(eta) nu`` and ``nu - nu_current`` (the same roundings as the arrays)."""
+        return (0.0 + 1.0 * n1 + 0.0 * n2, 0.0 + 0.0 * n1 + 1.0 * n2,
+                n1 - cur[0], n2 - cur[1])
 
     def make_fast_rhs(self):
         """Scalar version of ``reduced_rhs`` for this model: f(x4, tau2, current3) -> list."""
@@ -248,6 +261,32 @@ class _PaperPlant:
         return rk4_step(lambda tt, xx: self.rhs(tt, xx, inputs), t, x, h, self.substeps)
 
     def outputs(self, x: np.ndarray, inputs: PlantInputs) -> PlantOutputs:
+        """Outputs with scalar kinematics: the numbers of ``outputs_reference``, bit for bit.
+
+        ``J(eta) nu`` is written ``0 + J_k1 nu_1 + J_k2 nu_2``, the accumulation
+        numpy's matrix-vector product does (signed zeros included; a test checks
+        it), and the speed is ``sqrt(nu_r . nu_r)`` as ``np.linalg.norm`` computes it.
+        """
+        i, j = self._idx
+        x = np.asarray(x, dtype=float)
+        cur = np.asarray(inputs.current_ned, dtype=float)
+        xs = x.tolist()
+        ed_i, ed_j, nr_i, nr_j = self.model.kinematics(xs[i], xs[j], xs[6 + i], xs[6 + j], cur)
+        eta_dot = np.zeros(6)
+        eta_dot[i] = ed_i
+        eta_dot[j] = ed_j
+        nr = x[6:9].copy()
+        if i < 3:
+            nr[i] = nr_i
+        if j < 3:
+            nr[j] = nr_j
+        return PlantOutputs(eta=x[:6].copy(), nu=x[6:].copy(), eta_dot=eta_dot,
+                            depth=xs[2], speed=math.sqrt(nr.dot(nr)),
+                            rudder_actual=0.0, stern_plane_actual=0.0,
+                            propeller_rpm_actual=0.0)
+
+    def outputs_reference(self, x: np.ndarray, inputs: PlantInputs) -> PlantOutputs:
+        """``outputs`` through the matrix form (J, nu_current, np.linalg.norm)."""
         i, j = self._idx
         x = np.asarray(x, dtype=float)
         xr = self.reduced(x)

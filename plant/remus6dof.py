@@ -676,6 +676,25 @@ class Remus6DOFPlant:
         return np.array(xs)
 
     def outputs(self, x: np.ndarray, inputs: PlantInputs) -> PlantOutputs:
+        """eta, nu, ``J(eta) nu``, depth, speed through the water, actuator positions.
+
+        R(Theta) is computed once, inside J (``outputs_reference`` computes it
+        twice); the numbers are the same, bit for bit (a test checks it).
+        """
+        p = self.params
+        x = np.asarray(x, dtype=float)
+        u = inputs_vector(inputs)
+        eta, nu = x[ETA].copy(), x[NU].copy()
+        dr, ds, n = actuator_positions(x, u, p)
+        Jm = J(eta)
+        R = np.ascontiguousarray(Jm[:3, :3])  # rotation(phi, theta, psi), as J copied it in
+        v_r = nu[:3] - R.T @ np.array(u[U_CURRENT])
+        return PlantOutputs(eta=eta, nu=nu, eta_dot=Jm @ nu, depth=float(eta[2]),
+                            speed=math.sqrt(v_r.dot(v_r)), rudder_actual=dr,
+                            stern_plane_actual=ds, propeller_rpm_actual=n)
+
+    def outputs_reference(self, x: np.ndarray, inputs: PlantInputs) -> PlantOutputs:
+        """``outputs`` written with current_body and np.linalg.norm (the slower original)."""
         p = self.params
         x = np.asarray(x, dtype=float)
         u = np.array(inputs_vector(inputs))

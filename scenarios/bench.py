@@ -585,35 +585,68 @@ def peak_memory(run, storage_bytes: int) -> dict[str, float]:
 # profile: where the time goes
 
 
-_CATEGORIES = (
-    ("plant (library)", ("/plant/",)),
-    ("controller (library)", ("/controller/",)),
-    ("FMI get/set (pythonfmu)", ("pythonfmu/fmi2slave.py",)),
-    ("FMU slave wrappers (fmus/)", ("/fmus/",)),
-    ("master loop (scenarios/master.py)", ("scenarios/master.py",)),
-    ("bench loop (scenarios/bench.py)", ("scenarios/bench.py",)),
+# (label, file path part, function names, cumulative?) ; indented labels nest in the one above
+PROFILE_KEYS = (
+    ("FMI fmi2SetReal (master FmuSlave.set_inputs)", "scenarios/master.py", ("set_inputs",), True),
+    ("  pythonfmu set_real (Python, per value)", "pythonfmu/fmi2slave.py", ("set_real",), True),
+    ("FMI fmi2GetReal (master FmuSlave.get_outputs)", "scenarios/master.py", ("get_outputs",),
+     True),
+    ("  pythonfmu get_real (Python, per value)", "pythonfmu/fmi2slave.py", ("get_real",), True),
+    ("FMI fmi2DoStep (master FmuSlave.do_step)", "scenarios/master.py", ("do_step",), True),
+    ("  slave do_step (fmus/base.py, NaN check)", "fmus/base.py", ("do_step",), True),
+    ("    slave vec/set_vec/set_outputs", "fmus/base.py", ("vec", "set_vec", "set_outputs"),
+     True),
+    ("    plant slave step (plant_base.py)", "fmus/models/plant_base.py", ("step",), True),
+    ("    controller slave step", "fmus/models/controller_base.py", ("step",), True),
+    ("    reference slave step", "fmus/models/reference.py", ("step",), True),
+    ("bench components (scenarios/bench.py)", "scenarios/bench.py", ("step",), True),
+    ("plant.step (library)", "plant/", ("step",), True),
+    ("plant.outputs (library)", "plant/", ("outputs",), True),
+    ("controller.step (library)", "controller/", ("step",), True),
+    ("  Measurement/Reference checks (api.py)", "controller/api.py", ("__post_init__",), True),
+    ("reference evaluate (library)", "controller/reference.py", ("evaluate",), True),
+    ("current step (library)", "plant/current.py", ("step",), True),
+    ("master loop, own time (Master._loop)", "scenarios/master.py", ("_loop",), False),
+    ("bench loop, own time (MonolithicLoop.loop)", "scenarios/bench.py", ("loop",), False),
 )
 
 
-def profile_breakdown(fn) -> tuple[dict[str, float], float, pstats.Stats]:
-    """Run ``fn`` under cProfile; own time per category (numpy and builtins go to 'other')."""
+def profile_breakdown(fn) -> tuple[list[tuple[str, float]], float, pstats.Stats]:
+    """Run ``fn`` under cProfile: (label, seconds) for PROFILE_KEYS, total own time, stats.
+
+    Figures are cumulative (the function and what it calls) except the loops'
+    own time. ``controller.step`` counts the controllers' step methods only
+    (controller/reference.py's are the reference's).
+    """
     pr = cProfile.Profile()
     pr.enable()
     fn()
     pr.disable()
     st = pstats.Stats(pr)
-    cats: dict[str, float] = {c: 0.0 for c, _ in _CATEGORIES}
-    cats["numpy, builtins, other"] = 0.0
+    sums = {k[0]: 0.0 for k in PROFILE_KEYS}
     total = 0.0
-    for (file, _line, _fn), (_cc, _nc, tt, _ct, _callers) in st.stats.items():
+    for (file, _line, func), (_cc, _nc, tt, ct, _callers) in st.stats.items():
         total += tt
-        for c, pats in _CATEGORIES:
-            if any(p in file for p in pats):
-                cats[c] += tt
-                break
-        else:
-            cats["numpy, builtins, other"] += tt
-    return cats, total, st
+        file = file.replace(os.sep, "/")
+        for label, part, funcs, cumulative in PROFILE_KEYS:
+            if part in file and func in funcs:
+                if label.startswith("controller.step") and file.endswith("reference.py"):
+                    continue
+                if label.startswith("plant.step") and file.endswith("current.py"):
+                    continue
+                sums[label] += ct if cumulative else tt
+    return [(k, v) for k, v in sums.items() if v > 0], total, st
+
+
+def top_functions(st: pstats.Stats, n: int = 12) -> list[tuple[str, float, int]]:
+    """(file:function, own seconds, calls) of the ``n`` functions with most own time."""
+    rows = []
+    for (file, line, func), (_cc, nc, tt, _ct, _callers) in st.stats.items():
+        parts = file.replace(os.sep, "/").split("/")
+        short = "/".join(parts[-2:]) if len(parts) > 1 else file
+        rows.append((f"{short}:{line}({func})", tt, nc))
+    rows.sort(key=lambda r: -r[1])
+    return rows[:n]
 
 
 # --------------------------------------------------------------------------
@@ -733,15 +766,33 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
                 f"{_verdict(abs(growth) < 0.5)} flat within 0.5 MB)")
             figs[f"mem_{lab}"] = res
     if "profile" in what:
-        for lab, fn in (("(a) monolithic", lambda: MonolithicLoop(sc, fmus).run()),
-                        ("(b) master+FMUs", lambda: _master_run(sc, fmus))):
-            cats, total, _st = profile_breakdown(fn)
-            out(f"  profile {lab} (cProfile own time, us per step; profiling inflates "
-                f"everything by ~2x): total {total / n * 1e6:.0f}")
-            for c, v in sorted(cats.items(), key=lambda kv: -kv[1]):
-                if v > 0:
-                    out(f"    {c:36s} {v / n * 1e6:8.1f} us  {100 * v / total:5.1f} %")
+        for lab, prepare in (("(a) monolithic", lambda: _prepared_monolithic(sc, fmus)),
+                             ("(b) master+FMUs", lambda: _prepared_master(sc, fmus))):
+            loop, done = prepare()
+            try:
+                rows, total, st = profile_breakdown(loop)
+            finally:
+                done()
+            out(f"  profile {lab}, stepping loop only (cProfile: it inflates every call; "
+                f"read the shares), us per step: total {total / n * 1e6:.0f}")
+            for label, v in rows:
+                out(f"    {label:48s} {v / n * 1e6:8.1f} us {100 * v / total:5.1f} %")
+            out("    most own time:")
+            for f, tt, nc in top_functions(st, 10):
+                out(f"      {tt / n * 1e6:7.1f} us/step {nc / n:5.1f} calls/step  {f}")
     return figs
+
+
+def _prepared_monolithic(sc: Scenario, fmus: FmuSet):
+    loop = MonolithicLoop(sc, fmus)
+    loop.initialize()
+    return loop.loop, lambda: None
+
+
+def _prepared_master(sc: Scenario, fmus: FmuSet):
+    m, _ = master_for(sc, fmus=fmus)
+    m.initialize()
+    return m._loop, m._shutdown
 
 
 def _master_run(sc: Scenario, fmus: FmuSet) -> None:
