@@ -276,6 +276,11 @@ class PortSlave(Fmi2Slave):
         if problems:
             self.failed = "initialization failed: " + "; ".join(problems)
             self._fail(self.failed)
+            # NaN outputs: a tool that ignores the log and fmi2Discard (Ecos) shows the
+            # failure in its results, and connected FMUs refuse their steps
+            for p in self.PORTS:
+                if p.causality == "output" and p.type == "Real":
+                    self.v[p.name] = math.nan
             return
         self.initialized = True
 

@@ -101,6 +101,7 @@ def init_failure(make, model, /, **start):
     itself returns fmi2OK: pythonfmu 0.7.0 has no other status for it than fmi2Fatal,
     whose clean-up corrupts the heap (see fmus/base.py)."""
     inst = make(model, **start)
+    assert all(math.isnan(y) for y in inst.outputs().values())
     errors = [m for status, _, m in inst.messages if status == 3]
     assert len(errors) == 1 and errors[0].startswith("inst: initialization failed: ")
     with pytest.raises(FMICallException) as exc:
