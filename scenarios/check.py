@@ -87,8 +87,8 @@ class _Checker:
         wrong = [n for n in names if iface.variables[n].causality not in causalities]
         if wrong:
             c = iface.variables[wrong[0]].causality
-            self.add(path, f"{text!r} has causality {c!r} but {_a(role)} {role} is needed "
-                           f"({'/'.join(causalities)}); {comp} {role}s are: {_list(allowed)}")
+            self.add(path, f"{text!r} has causality {c!r} but {_a(role)} {role} is needed; "
+                           f"{comp} {role}s are: {_list(allowed)}")
             return None
         return comp, names
 

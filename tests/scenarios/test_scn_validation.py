@@ -162,4 +162,5 @@ def test_set_can_swap_a_components_fmu(tmp_path, fmu_dir):
     assert sc.components["reference"].fmu == "RbfSmcController"
     with pytest.raises(ScenarioError) as e:
         load_scenario(p, ["reference.fmu=RbfSmcController"], fmu_dir=fmu_dir)
-    assert "connections[1].from: unknown output 'reference.eta_d'" in str(e.value)
+    assert ("connections[1].from: 'reference.eta_d' has causality 'input' but an output is "
+            "needed; reference outputs are: tau[1..6]") in str(e.value)
