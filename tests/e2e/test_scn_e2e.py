@@ -214,3 +214,16 @@ def test_report_compares_runs_on_one_page(run, tmp_path, capsys):
     assert "errors / depth_z / rms" in page and "settling / depth_z / settling_time" in page
     assert page.count("data:image/png;base64,") == 4  # the PD run's Figs. 8-11
     assert main(["report", str(tmp_path), "--out", str(out)]) == 2
+
+
+def test_event_acts_at_its_time_on_real_fmus(run):
+    base = run("paper_steering", plots=True)
+    ev = run("paper_steering_current_step", "--set", "simulation.stop=52.0")
+    t, x = column(ev, "plant.nu[1]")
+    _, x0 = column(base, "plant.nu[1]")
+    x0 = x0[: len(x)]
+    k50 = int(round(50.0 / 0.01))
+    # identical up to and including t = 50 s (the event applies before the step from 50 s)
+    assert np.array_equal(x[: k50 + 1], x0[: k50 + 1])
+    # the current then shows in the relative-velocity dynamics at the next row
+    assert np.all(x[k50 + 1:] != x0[k50 + 1:])
