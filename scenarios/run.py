@@ -164,7 +164,8 @@ def cli_run(args) -> int:
                 print("  " + line)
         else:
             _err(f"{label}: {result.status}: {result.message}")
-            _err(f"partial results ({result.n_rows} rows, up to t = "
+            _err(f"partial results ({result.n_rows} row{'s' if result.n_rows != 1 else ''}, "
+                 f"up to t = "
                  f"{result.times[result.n_rows - 1] if result.n_rows else float('nan'):.10g} s) "
                  f"written to {out / 'results.csv'}")
             status = EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_RUN_FAILED
