@@ -685,8 +685,18 @@ class FmuSet:
                     staging.rename(d)  # atomic: a concurrent run may have won
                 except OSError:
                     shutil.rmtree(staging, ignore_errors=True)
+                self._prune(fmu.stem, keep=d)
         self._dirs[fmu] = d
         return d
+
+    KEEP_PER_MODEL = 8
+
+    def _prune(self, stem: str, keep: Path) -> None:
+        """Keep the newest few extractions of one model (every rebuild adds one)."""
+        old = sorted((p for p in self._cache.glob(f"{stem}-*") if p.is_dir() and p != keep),
+                     key=lambda p: p.stat().st_mtime, reverse=True)
+        for p in old[self.KEEP_PER_MODEL - 1:]:
+            shutil.rmtree(p, ignore_errors=True)
 
     def close(self) -> None:
         shutil.rmtree(self._tmp, ignore_errors=True)
