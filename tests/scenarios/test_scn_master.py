@@ -178,3 +178,25 @@ def test_sigint_stops_at_the_next_step_boundary():
     assert "t = 0.31 s (step 31)" in res.message
     assert s.terminated and s.freed
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_fmu_cache_reuses_and_prunes_extractions(tmp_path, monkeypatch):
+    import zipfile
+
+    from scenarios.master import FmuSet
+
+    monkeypatch.setenv("REMUS_COSIM_CACHE", str(tmp_path / "cache"))
+    dirs = []
+    for i in range(12):  # twelve "rebuilds" of one model, each with other bytes
+        fmu = tmp_path / "M.fmu"
+        with zipfile.ZipFile(fmu, "w") as z:
+            z.writestr("modelDescription.xml", f"<fmiModelDescription build='{i}'/>")
+        fs = FmuSet()
+        d = fs.unzip(fmu)
+        assert fs.unzip(fmu) == d and (d / "modelDescription.xml").exists()
+        assert FmuSet().unzip(fmu) == d  # another run finds the same extraction
+        fs.close()
+        dirs.append(d)
+    assert len(set(dirs)) == 12
+    left = sorted((tmp_path / "cache").glob("M-*"))
+    assert len(left) == FmuSet.KEEP_PER_MODEL and dirs[-1] in left
