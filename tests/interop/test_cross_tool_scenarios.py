@@ -42,6 +42,10 @@ _SCIPY = ("the FMUs import scipy in the paper modes (plant/paper_models.py -> "
           "lazily, inside solve_ivp_reference (measured: then 18/18 clean exits).")
 _SCIPY_EXIT = ("random SIGSEGV/SIGABRT at exit of the ecos CLI, after the CSV is complete "
                "(checked above): " + _SCIPY)
+_SCIPY_PY_EXIT = ("random heap corruption at exit of a Python host's subprocess, after its "
+                  "results were written: seen once in about 40 runs (paper_diving in ecospy, "
+                  "glibc 'corrupted double-linked list', SIGABRT), only with FMUs that import "
+                  "scipy; suspected the same cause: " + _SCIPY)
 # (scenario, check) -> (why it fails today, strict). Strict: when the cause is fixed the
 # test passes, pytest reports XPASS as a failure, and the entry must go. The exit crash
 # is heap corruption, random from run to run, so only its deterministic cause (scipy
@@ -51,6 +55,8 @@ KNOWN = {
     ("paper_diving", "no-scipy"): (_SCIPY, True),
     ("paper_steering", "ecos-exit"): (_SCIPY_EXIT, False),
     ("paper_diving", "ecos-exit"): (_SCIPY_EXIT, False),
+    ("paper_steering", "python-exit"): (_SCIPY_PY_EXIT, False),
+    ("paper_diving", "python-exit"): (_SCIPY_PY_EXIT, False),
 }
 
 
@@ -96,8 +102,8 @@ def _scale(y) -> float:
 @pytest.mark.parametrize("host", ["libcosim-osp", "libcosim-ssp", "ecospy"])
 def test_same_trajectories_as_our_master(runs, host, request):
     _known(request, runs["name"], host)
+    # judged by the file the host wrote (its exit status: the next test)
     ref, got = runs["master"], runs[host]
-    assert got["_status"] == 0, got["_stderr"]
     n = runs["scenario"].simulation.n_steps
     first = 1 if host.startswith("libcosim") else 0  # libcosimpy cannot give step 0
     compared = 0
@@ -111,6 +117,13 @@ def test_same_trajectories_as_our_master(runs, host, request):
     assert compared >= 10
     moving = [m for m in runs["names"] if m in ref and np.ptp(ref[m]) > 1e-3]
     assert len(moving) >= 4  # a closed loop that does something
+
+
+@pytest.mark.parametrize("host", ["libcosim-osp", "libcosim-ssp", "ecospy"])
+def test_python_hosts_exit_cleanly(runs, host, request):
+    _known(request, runs["name"], "python-exit")
+    got = runs[host]
+    assert got["_status"] == 0, got["_stderr"][-2000:]
 
 
 def test_ecos_command_line_output(runs, request):
