@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from .master import FmuSet, Result, master_for, measure_overhead
+from .master import FmuSet, Master, NullSlave, Result, master_for, measure_overhead
 from .schema import Scenario, load_scenario
 
 HERE = Path(__file__).resolve().parent
@@ -558,6 +558,28 @@ def time_libcosim(sc: Scenario, work: Path, compare: Result | None = None) -> Ti
                   len(sc.components), None, extra)
 
 
+def null_overhead_cpu(sc: Scenario, repeats: int = 3) -> float:
+    """``master.measure_overhead`` in process CPU time: best loop CPU per component per step, us.
+
+    The same null components and loop; CPU time does not count the time this
+    process waits for a core, so it is the figure a quiet machine would show.
+    """
+    b, sim = sc.binding, sc.simulation
+    best = math.inf
+    for _ in range(repeats):
+        m = Master([NullSlave(n, b.interfaces[n]) for n in sc.components], b.connections,
+                   start=sim.start, stop=sim.stop, step=sim.step, algorithm=sim.algorithm,
+                   step_multiples={n: c.step_multiple for n, c in sc.components.items()},
+                   starts=b.starts, events=b.events, outputs=b.outputs,
+                   record_every=sc.outputs.every)
+        m.initialize()
+        c0 = time.process_time()
+        m._loop()
+        best = min(best, time.process_time() - c0)
+        m._shutdown()
+    return best / (len(sc.components) * sim.n_steps) * 1e6
+
+
 def same_trajectories(a: Result, b: Result) -> tuple[bool, float]:
     """(bit for bit, max |a - b|) over every recorded row and column."""
     if a.columns != b.columns or a.n_rows != b.n_rows:
@@ -714,21 +736,23 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
         out(f"  FMI overhead ((b) - (a)) per component per step: {fmi_us:.1f} us wall, "
             f"{fmi_cpu_us:.1f} us CPU")
         ratio, cpu_ratio = b.wall / a.wall, b.cpu / a.cpu
-        out(f"  target (b)/(a) <= {TARGET_RATIO}: {ratio:.2f} wall, {cpu_ratio:.2f} CPU "
-            f"-> {_verdict(ratio <= TARGET_RATIO)}")
+        out(f"  target (b)/(a) <= {TARGET_RATIO}: wall {ratio:.2f} "
+            f"{_verdict(ratio <= TARGET_RATIO)}, CPU {cpu_ratio:.2f} "
+            f"{_verdict(cpu_ratio <= TARGET_RATIO)}")
         if name in TARGET_WALL and math.isclose(stop, BENCH_STOP):
             tw = TARGET_WALL[name]
-            out(f"  target (b) 100 s in <= {tw} s wall: {b.wall:.2f} s (CPU {b.cpu:.2f} s) "
-                f"-> {_verdict(b.wall <= tw)}")
+            out(f"  target (b) 100 s in <= {tw} s: wall {b.wall:.2f} s {_verdict(b.wall <= tw)}, "
+                f"CPU {b.cpu:.2f} s {_verdict(b.cpu <= tw)}")
         figs.update(a_wall=a.wall, a_cpu=a.cpu, b_wall=b.wall, b_cpu=b.cpu,
                     c_wall=None if c is None else c.wall, ratio=ratio, cpu_ratio=cpu_ratio,
                     fmi_us=fmi_us, fmi_cpu_us=fmi_cpu_us, bit_for_bit=same, max_diff=diff)
     if "overhead" in what:
         o = measure_overhead(sc)
-        us = o["us_per_component_step"]
-        out(f"  master's own overhead (null components, best of 3): {us:.2f} us per component "
-            f"per step; target <= {TARGET_MASTER_US:g} us -> {_verdict(us <= TARGET_MASTER_US)}")
-        figs["master_us"] = us
+        us, cpu_us = o["us_per_component_step"], null_overhead_cpu(sc)
+        out(f"  master's own overhead (null components, best of 3), per component per step: "
+            f"wall {us:.2f} us {_verdict(us <= TARGET_MASTER_US)}, CPU {cpu_us:.2f} us "
+            f"{_verdict(cpu_us <= TARGET_MASTER_US)} (target <= {TARGET_MASTER_US:g} us)")
+        figs["master_us"], figs["master_cpu_us"] = us, cpu_us
     if "growth" in what:
         stops = [s for s in GROWTH_STOPS if s <= stop] or [stop / 4, stop / 2, stop]
         if len(stops) < 3:
