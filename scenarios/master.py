@@ -120,7 +120,8 @@ class FmuSlave:
         self._get_real = f["fmi2GetReal"]
         self._set_real = f["fmi2SetReal"]
         self._do_step = f["fmi2DoStep"]
-        self.state = "loaded"  # loaded, instantiated, error, fatal, freed
+        # loaded, instantiated, initialized, terminated, error, fatal, freed
+        self.state = "loaded"
         self._n_in = self._n_out = 0
 
     # start-up ---------------------------------------------------------------
@@ -197,6 +198,7 @@ class FmuSlave:
 
     def exit_initialization_mode(self) -> None:
         self._wrap("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        self.state = "initialized"
 
     def prepare(self, inputs, u, outputs, y) -> None:
         v = self.interface.variables
@@ -233,15 +235,17 @@ class FmuSlave:
     # shut-down --------------------------------------------------------------
 
     def terminate(self) -> None:
-        if self.state == "instantiated":
+        # FMI 2.0 allows fmi2Terminate only once initialised (and not after an error)
+        if self.state == "initialized":
             self._wrap("fmi2Terminate", self._fmu.terminate)
+            self.state = "terminated"
 
     def free(self) -> None:
         # fmi2FreeInstance only: the shared library stays loaded. Unloading a
         # pythonfmu library (fmpy's freeInstance does dlclose) while the
         # interpreter still holds objects made through it corrupted the heap at
         # process exit in 4 of 6 CLI runs here ("corrupted double-linked list").
-        if self.state in ("instantiated", "error"):
+        if self.state in ("instantiated", "initialized", "terminated", "error"):
             self._fmu.fmi2FreeInstance(self._fmu.component)
         self.state = "freed"
 
