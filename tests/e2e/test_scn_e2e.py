@@ -227,3 +227,13 @@ def test_event_acts_at_its_time_on_real_fmus(run):
     assert np.array_equal(x[: k50 + 1], x0[: k50 + 1])
     # the current then shows in the relative-velocity dynamics at the next row
     assert np.all(x[k50 + 1:] != x0[k50 + 1:])
+
+
+def test_gauss_seidel_differs_from_jacobi_by_the_one_step_delay_only(run):
+    j = run("paper_diving")
+    g = run("paper_diving_gs")
+    t, zj = column(j, "plant.eta[3]")
+    _, zg = column(g, "plant.eta[3]")
+    # same loop, one step less delay plant -> controller: close, not identical
+    assert 0.0 < np.max(np.abs(zj - zg)) < 0.02
+    assert metrics(g)["settling"]["depth_z"]["settling_time"] < 6.0
