@@ -48,7 +48,7 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("fmu", help="an .fmu file or a model name in --fmu-dir")
         p.add_argument("--fmu-dir", default="build/fmus")
     elif name == "export-ssp":
-        p.add_argument("scenario")
+        p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
         p.add_argument("--out", required=True, help="the .ssp file to write")
         p.add_argument("--fmu-dir", default="build/fmus")
     elif name == "plot":
@@ -78,6 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    if getattr(args, "scenario", None):
+        # a shipped scenario by name for every command that takes one
+        from scenarios.run import resolve_scenario
+
+        args.scenario = resolve_scenario(args.scenario)
     module_name, func_name, _ = SUBCOMMANDS[args.command]
     func = getattr(importlib.import_module(module_name), func_name)
     try:
