@@ -97,7 +97,7 @@ def test_bench_command_tiny_in_process(fmu_dir, capsys):
     assert status == 0, out
     assert "(a) monolithic" in out and "(b) master+FMUs" in out
     assert "trajectories: bit for bit" in out
-    assert "master's own overhead" in out and "us per component per step" in out
+    assert "master's own overhead" in out and "per component per step: wall" in out
     assert "slope" in out and "tracemalloc peak" in out
     assert "profile (b) master+FMUs" in out and "controller.step (library)" in out
     assert "load average" in out and "cores" in out
