@@ -275,24 +275,32 @@ class Callback(Observer):
 
 
 class ProgressBar(Observer):
-    """A tqdm progress bar in simulated seconds, updated ~200 times per run."""
+    """Progress in simulated seconds: a tqdm bar on a terminal (~200 updates
+    per run), else (logs, CI, pipes) a plain line every 10 %."""
 
-    def __init__(self, total_steps: int, desc: str = "simulating"):
-        self.every = max(1, total_steps // 200)
+    def __init__(self, total_steps: int, desc: str = "simulating", stream=None):
+        self._stream = stream if stream is not None else sys.stderr
+        self._tty = bool(getattr(self._stream, "isatty", lambda: False)())
+        self.every = max(1, total_steps // (200 if self._tty else 10))
         self._desc = desc
         self._bar = None
         self._last = 0
 
     def started(self, master):
-        from tqdm import tqdm
+        if self._tty:
+            from tqdm import tqdm
 
-        self._bar = tqdm(total=master.n_steps, desc=self._desc, unit="step",
-                         file=sys.stderr, leave=False, dynamic_ncols=True)
+            self._bar = tqdm(total=master.n_steps, desc=self._desc, unit="step",
+                             file=self._stream, leave=False, dynamic_ncols=True)
 
     def stepped(self, master, k, t):
-        self._bar.update(k - self._last)
+        if self._bar is not None:
+            self._bar.update(k - self._last)
+            self._bar.set_postfix_str(f"t={t:.2f} s", refresh=False)
+        else:
+            print(f"{self._desc}: {100 * k // master.n_steps:3d} % (t={t:.6g} s)",
+                  file=self._stream, flush=True)
         self._last = k
-        self._bar.set_postfix_str(f"t={t:.2f} s", refresh=False)
 
     def finished(self, master, result):
         if self._bar is not None:

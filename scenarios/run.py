@@ -176,6 +176,10 @@ def cli_run(args) -> int:
 def _summary(metrics: dict) -> list[str]:
     lines = []
     for name, m in metrics.get("errors", {}).items():
+        if m["rms"] != m["rms"]:  # NaN: the run ended before the transient window
+            lines.append(f"error {name}: no samples after the {m['after']:g} s transient "
+                         f"(RMS over the whole run {m['rms_all']:.4g})")
+            continue
         lines.append(f"error {name}: RMS {m['rms']:.4g}, max {m['max']:.4g} after "
                      f"{m['after']:g} s")
     for name, m in metrics.get("circles", {}).items():
