@@ -9,6 +9,7 @@ time, how the run ended), ``metrics.json`` and the PNG figures.
 from __future__ import annotations
 
 import json
+import math
 import platform
 import sys
 from pathlib import Path
@@ -90,7 +91,7 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = Tr
     if result.n_rows > 1:
         metrics = compute_metrics(scenario, result)
     meta = run_metadata(scenario, result)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
     (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
     if plots and result.n_rows > 1 and scenario.plots.kind != "none":
         from .plots import plot_result_dir
@@ -110,6 +111,17 @@ def resolve_scenario(name: str) -> str:
         if "/" not in name and shipped.exists():
             return str(shipped)
     return name
+
+
+def _json_safe(x):
+    """NaN and inf -> null: metrics.json stays strict JSON for other tools."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def _load(args) -> Scenario | None:
