@@ -25,6 +25,7 @@ import subprocess
 import sysconfig
 from pathlib import Path
 
+import interop_hosts as hosts
 import numpy as np
 import pytest
 
@@ -36,7 +37,8 @@ from plant.params import load_parameter_set
 from plant.remus6dof import Remus6DOFPlant
 
 pytestmark = [pytest.mark.interop, pytest.mark.fmu]
-# the ecospy wheel's command-line host, found without importing ecospy
+# the ecospy wheel's command-line host, found without importing ecospy (the wheel
+# installs it without the execute bit, so the tests run an executable copy)
 ECOS = Path(importlib.util.find_spec("ecospy").origin).parent / "binaries" / "ecos"
 LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
 N, H = 20, 0.05
@@ -47,11 +49,12 @@ IMPORTS_SCIPY = {"ComputedTorqueController"}
 def runs(tmp_path_factory):
     """model -> (exit status, CSV rows as dicts), each FMU run once by the ecos CLI."""
     fmus = built_fmus(tmp_path_factory.mktemp("fmus"))
+    ecos = hosts.ecos_executable(tmp_path_factory.mktemp("ecos_bin"))
     env = dict(os.environ, LD_PRELOAD=str(LIBPYTHON))
     out = {}
     for model, path in fmus.items():
         work = tmp_path_factory.mktemp(f"ecos_{model}")
-        r = subprocess.run([str(ECOS), "simulate", "--path", str(path), "--stopTime",
+        r = subprocess.run([str(ecos), "simulate", "--path", str(path), "--stopTime",
                             str(N * H), "--stepSize", str(H)], cwd=work, env=env,
                            capture_output=True, text=True, timeout=300)
         files = list(work.glob("*.csv"))
