@@ -562,12 +562,25 @@ class Master:
                 raise
             except Exception as e:
                 raise CosimError(s.name, _failed_call(e), t, k, e) from e
+            total = Y.sum()  # one reduction: NaN or inf anywhere makes it non-finite
+            if total != total or total in (np.inf, -np.inf):
+                self._non_finite(k, t)
             self.k = k + 1
             if (k + 1) % every == 0:
                 self._record()
             for o in observers:
                 if (k + 1) % o.every == 0:
                     o.stepped(self, k + 1, t0 + (k + 1) * h)
+
+    def _non_finite(self, k: int, t: float) -> None:
+        bad = [key for key, i in self._y_index.items() if not np.isfinite(self.Y[i])]
+        if not bad:
+            return  # finite values whose sum overflowed
+        comp, var = bad[0]
+        more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+        raise CosimError(comp, "output check", t, k,
+                         f"{comp}.{var} = {self.Y[self._y_index[bad[0]]]} after the step "
+                         f"to t = {t + self.h:.10g} s{more}")
 
     def run(self) -> Result:
         """Run to the end; never raises for a failing FMU or Ctrl-C.

@@ -200,3 +200,13 @@ def test_fmu_cache_reuses_and_prunes_extractions(tmp_path, monkeypatch):
     assert len(set(dirs)) == 12
     left = sorted((tmp_path / "cache").glob("M-*"))
     assert len(left) == FmuSet.KEEP_PER_MODEL and dirs[-1] in left
+
+
+def test_non_finite_output_stops_the_run_naming_the_variable():
+    def step(t, h, v, st):
+        return {"y": float("nan") if t >= 0.2 - 1e-12 else t}
+
+    res = run([FakeSlave("bad", [], ["y"], step), clock()], [], stop=1.0)
+    assert res.status == "failed"
+    assert "bad: output check failed at t = 0.2 s (step 20): bad.y = nan" in res.message
+    assert res.n_rows == 21  # rows up to t = 0.2 s; the NaN row is not recorded
