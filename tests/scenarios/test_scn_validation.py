@@ -164,3 +164,13 @@ def test_set_can_swap_a_components_fmu(tmp_path, fmu_dir):
         load_scenario(p, ["reference.fmu=RbfSmcController"], fmu_dir=fmu_dir)
     assert ("connections[1].from: 'reference.eta_d' has causality 'input' but an output is "
             "needed; reference outputs are: tau[1..6]") in str(e.value)
+
+
+def test_info_prints_the_interface(fmu_dir, capsys):
+    assert main(["info", "RemusPlant", "--fmu-dir", str(fmu_dir)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("RemusPlant  (FMI 2.0, GUID {fake-RemusPlant}")
+    assert "inputs:" in out and "outputs:" in out
+    assert "  propeller_rpm            Real     continuous [rpm] = 0.0" in out
+    assert main(["info", "Nope", "--fmu-dir", str(fmu_dir)]) == 2
+    assert "Nope: FMU not found at" in capsys.readouterr().err
