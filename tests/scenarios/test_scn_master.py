@@ -210,3 +210,26 @@ def test_non_finite_output_stops_the_run_naming_the_variable():
     assert res.status == "failed"
     assert "bad: output check failed at t = 0.2 s (step 20): bad.y = nan" in res.message
     assert res.n_rows == 21  # rows up to t = 0.2 s; the NaN row is not recorded
+
+
+def test_the_step_loop_allocates_nothing_that_grows_with_the_run():
+    import tracemalloc
+
+    from scn_fakes import interface
+
+    from scenarios.master import NullSlave
+
+    e, tau = [f"eta[{i}]" for i in range(1, 7)], [f"tau[{i}]" for i in range(1, 7)]
+    conns = [C("plant", v, "ctrl", v) for v in e] + [C("ctrl", v, "plant", v) for v in tau]
+    peaks = []
+    for stop in (1.0, 100.0):  # 100 and 10 000 steps
+        m = Master([NullSlave("plant", interface("P", tau, e)),
+                    NullSlave("ctrl", interface("K", e, tau))], conns,
+                   start=0.0, stop=stop, step=0.01)
+        m.initialize()
+        tracemalloc.start()
+        m._loop()
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    # a few transient Python objects, never anything per step (measured ~1.3 kB)
+    assert peaks[1] < 4096 and peaks[1] <= peaks[0] + 512
