@@ -8,6 +8,7 @@ FMUs), same Jacobi data flow, one-step delay, initial values and time grid.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -117,4 +118,6 @@ def test_bench_command_with_libcosim_in_its_own_process(fmu_dir):
         env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "(c) libcosim" in proc.stdout and "not run" not in proc.stdout, proc.stdout
-    assert "(c) vs (b): max |c - b| = " in proc.stdout
+    m = re.search(r"\(c\) vs \(b\): max \|c - b\| = (\S+) on", proc.stdout)
+    assert m is not None, proc.stdout
+    assert float(m.group(1)) <= 1e-9  # the interop tolerance: same algorithm and step
