@@ -244,12 +244,21 @@ class _PaperPlant:
         dt = h / self.substeps
         hdt, sixth = 0.5 * dt, dt / 6.0
         for _ in range(self.substeps):
+            # unrolled over the 4 states (the arithmetic of the list comprehensions it
+            # replaced, term for term, so the numbers are the same)
+            x0, x1, x2, x3 = xr
             k1 = f(xr, tau2, cur)
-            k2 = f([a + hdt * b for a, b in zip(xr, k1, strict=True)], tau2, cur)
-            k3 = f([a + hdt * b for a, b in zip(xr, k2, strict=True)], tau2, cur)
-            k4 = f([a + dt * b for a, b in zip(xr, k3, strict=True)], tau2, cur)
-            xr = [a + sixth * (b1 + b4 + 2.0 * (b2 + b3))
-                  for a, b1, b2, b3, b4 in zip(xr, k1, k2, k3, k4, strict=True)]
+            a0, a1, a2, a3 = k1
+            k2 = f([x0 + hdt * a0, x1 + hdt * a1, x2 + hdt * a2, x3 + hdt * a3], tau2, cur)
+            b0, b1, b2, b3 = k2
+            k3 = f([x0 + hdt * b0, x1 + hdt * b1, x2 + hdt * b2, x3 + hdt * b3], tau2, cur)
+            c0, c1, c2, c3 = k3
+            d0, d1, d2, d3 = f([x0 + dt * c0, x1 + dt * c1, x2 + dt * c2, x3 + dt * c3],
+                               tau2, cur)
+            xr = [x0 + sixth * (a0 + d0 + 2.0 * (b0 + c0)),
+                  x1 + sixth * (a1 + d1 + 2.0 * (b1 + c1)),
+                  x2 + sixth * (a2 + d2 + 2.0 * (b2 + c2)),
+                  x3 + sixth * (a3 + d3 + 2.0 * (b3 + c3))]
         if not math.isfinite(sum(xr)):
             raise FloatingPointError(f"{type(self).__name__}.step: state became non-finite: {xr}")
         out[i], out[j], out[6 + i], out[6 + j] = xr

@@ -87,3 +87,39 @@ def test_fossen_speed_is_the_norm_bit_for_bit():
         eta, nu = x[:6], x[6:12]
         v_r = nu[:3] - rotation_zyx(*eta[3:]).T @ inp.current_ned
         assert _bits(o.speed) == _bits(float(np.linalg.norm(v_r))), k
+
+
+def _step_comprehensions(plant, x, inputs, h):
+    """The paper plants' RK4 as written before it was unrolled (list comprehensions)."""
+    i, j = plant._idx
+    tau = np.asarray(inputs.tau_ext, dtype=float)
+    tau2 = (float(tau[i]), float(tau[j]))
+    cur = np.asarray(inputs.current_ned, dtype=float).tolist()
+    out = np.array(x, dtype=float)
+    xr = [float(out[i]), float(out[j]), float(out[6 + i]), float(out[6 + j])]
+    f, dt = plant._f, h / plant.substeps
+    hdt, sixth = 0.5 * dt, dt / 6.0
+    for _ in range(plant.substeps):
+        k1 = f(xr, tau2, cur)
+        k2 = f([a + hdt * b for a, b in zip(xr, k1, strict=True)], tau2, cur)
+        k3 = f([a + hdt * b for a, b in zip(xr, k2, strict=True)], tau2, cur)
+        k4 = f([a + dt * b for a, b in zip(xr, k3, strict=True)], tau2, cur)
+        xr = [a + sixth * (b1 + b4 + 2.0 * (b2 + b3))
+              for a, b1, b2, b3, b4 in zip(xr, k1, k2, k3, k4, strict=True)]
+    out[i], out[j], out[6 + i], out[6 + j] = xr
+    return out
+
+
+@pytest.mark.parametrize("plant_cls", [PaperSteeringPlant, PaperDivingPlant])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_paper_plant_unrolled_rk4_bit_for_bit(plant_cls, substeps):
+    plant = plant_cls(load_parameter_set(), substeps=substeps)
+    rng = np.random.default_rng(substeps)
+    x = plant.initial_state(np.array([1.0, 0, 0.5, 0, 0.1, 0]),
+                            np.array([0.05, 0.05, 0, 0, 0, 0]))
+    for k in range(1000):
+        inp = PlantInputs(tau_ext=rng.standard_normal(6) * 50,
+                          current_ned=rng.standard_normal(3) * 0.2)
+        new = plant.step(x, inp, k * 0.01, 0.01)
+        assert np.array_equal(_bits(new), _bits(_step_comprehensions(plant, x, inp, 0.01))), k
+        x = new
