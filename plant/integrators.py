@@ -9,7 +9,6 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 Rhs = Callable[[float, np.ndarray], np.ndarray]
 
@@ -56,6 +55,11 @@ def solve_ivp_reference(f: Rhs, t_span: tuple[float, float], x0: np.ndarray,
 
     Returns the states at ``t_eval`` (rows); raises RuntimeError if the solver fails.
     """
+    # Imported here, not at module level: the FMUs bundle this module, and scipy
+    # loaded inside an FMU corrupts the heap when a C host finalises the embedded
+    # interpreter (docs/interop.md); the FMUs never call this function.
+    from scipy.integrate import solve_ivp
+
     sol = solve_ivp(f, t_span, np.asarray(x0, dtype=float), method=method,
                     t_eval=t_eval, rtol=rtol, atol=atol)
     if not sol.success:

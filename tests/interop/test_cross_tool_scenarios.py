@@ -35,28 +35,19 @@ SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_div
              # four FMUs, the current a seeded Gauss-Markov process (state across steps)
              "remus6dof_depth_heading_gauss_markov": 10.0}
 
-_SCIPY = ("the FMUs import scipy in the paper modes (plant/paper_models.py -> "
-          "plant/integrators.py imports scipy.integrate at module level); scipy's _uarray "
-          "extension corrupts the heap in Py_FinalizeEx, which pythonfmu 0.7.0 runs when a C "
-          "host unloads the FMU (same as PyO3 issue 1261, uarray PR 271). Fix: import scipy "
-          "lazily, inside solve_ivp_reference (measured: then 18/18 clean exits).")
-_SCIPY_EXIT = ("random SIGSEGV/SIGABRT at exit of the ecos CLI, after the CSV is complete "
-               "(checked above): " + _SCIPY)
-_SCIPY_PY_EXIT = ("random heap corruption at exit of a Python host's subprocess, after its "
-                  "results were written: seen once in about 40 runs (paper_diving in ecospy, "
-                  "glibc 'corrupted double-linked list', SIGABRT), only with FMUs that import "
-                  "scipy; suspected the same cause: " + _SCIPY)
-# (scenario, check) -> (why it fails today, strict). Strict: when the cause is fixed the
-# test passes, pytest reports XPASS as a failure, and the entry must go. The exit crash
-# is heap corruption, random from run to run, so only its deterministic cause (scipy
-# imported by the FMUs) is strict.
+_EXIT = ("rare heap corruption at exit (glibc 'corrupted double-linked list', SIGABRT/SIGSEGV), "
+         "after the results are complete, with the paper-mode FMUs only. The FMUs no longer "
+         "import scipy (its _uarray extension crashed Py_FinalizeEx every few runs, see "
+         "docs/interop.md); what remains was seen about once in 10 pytest runs and never in 100 "
+         "runs outside pytest, so its cause is still open (pythonfmu 0.7.0's clean-up is the "
+         "suspect, its issue #228 family). The results are checked by the other tests.")
+# (scenario, check) -> (why it fails, strict). Not strict: the crash is random from run to
+# run; strict entries turn an unexpected pass into a failure so a fixed cause is noticed.
 KNOWN = {
-    ("paper_steering", "no-scipy"): (_SCIPY, True),
-    ("paper_diving", "no-scipy"): (_SCIPY, True),
-    ("paper_steering", "ecos-exit"): (_SCIPY_EXIT, False),
-    ("paper_diving", "ecos-exit"): (_SCIPY_EXIT, False),
-    ("paper_steering", "python-exit"): (_SCIPY_PY_EXIT, False),
-    ("paper_diving", "python-exit"): (_SCIPY_PY_EXIT, False),
+    ("paper_steering", "ecos-exit"): (_EXIT, False),
+    ("paper_diving", "ecos-exit"): (_EXIT, False),
+    ("paper_steering", "python-exit"): (_EXIT, False),
+    ("paper_diving", "python-exit"): (_EXIT, False),
 }
 
 
@@ -150,14 +141,14 @@ def test_ecos_command_line_exits_cleanly(runs, request):
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
-def test_fmus_import_no_scipy(scenario, real_fmu_dir, tmp_path, request):
+def test_fmus_import_no_scipy(scenario, real_fmu_dir, tmp_path):
     """What the FMUs import, a C host's interpreter must finalise again: no scipy there."""
-    _known(request, scenario, "no-scipy")
     out = tmp_path / "modules.npz"
     proc = subprocess.run([sys.executable, str(hosts.HERE), "modules",
                            str(ROOT / "scenarios" / f"{scenario}.toml"), "3", str(out),
                            str(real_fmu_dir)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
+    # judged by the file it wrote; the exit status is the exit tests' subject
+    assert out.exists(), f"status {proc.returncode}: {proc.stderr}"
     modules = set(np.load(out)["modules"].tolist())
     assert any(m.startswith("remus_") for m in modules)  # the FMU bundles did load
     assert "scipy" not in modules
