@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -42,6 +43,13 @@ MODE_CHANNELS = {
 
 
 def _vec6(name: str, v) -> np.ndarray:
+    # fast path for what the FMUs and the bench pass every step (a float64 array
+    # of 6): the sum is finite only if every entry is; a non-finite sum (also a
+    # huge finite vector overflowing) goes through the full check below. The
+    # result shares v's data, as np.asarray(...).reshape(-1) of such an array does.
+    if (type(v) is np.ndarray and v.shape == (6,) and v.dtype == np.float64
+            and math.isfinite(v.sum())):
+        return v
     a = np.asarray(v, dtype=float).reshape(-1)
     if a.shape != (6,):
         raise ValueError(f"{name} must have 6 entries, got shape {np.shape(v)}")

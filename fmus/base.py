@@ -171,6 +171,11 @@ class PortSlave(Fmi2Slave):
             self._register(p)
         self._real_inputs = [p.name for p in self.PORTS
                              if p.causality == "input" and p.type == "Real"]
+        # value reference -> name, for the fast get_real / set_real below (the
+        # value reference is the port's index, see register_variable and to_xml)
+        self._real_vr = {i: p.name for i, p in enumerate(self.PORTS) if p.type == "Real"}
+        self._real_settable_vr = {i: p.name for i, p in enumerate(self.PORTS)
+                                  if p.type == "Real" and p.causality != "output"}
         self.initialized = False
         self.failed: str | None = None  # why initialisation failed
         self.start_time = 0.0
@@ -195,10 +200,18 @@ class PortSlave(Fmi2Slave):
     # ------------------------------------------------------------ access helpers
     def vec(self, base: str) -> np.ndarray:
         """The vector port ``base[1..n]`` as a float array (a copy)."""
-        return np.array([self.v[n] for n in self._vectors[base]], dtype=float)
+        names = self._vectors[base]
+        # fromiter: no intermediate list (a per-step hot path, docs/speed.md)
+        return np.fromiter(map(self.v.__getitem__, names), float, len(names))
 
     def set_vec(self, base: str, values: Any) -> None:
         names = self._vectors[base]
+        if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
+            xs = values.tolist()  # already Python floats: no float() per entry
+            if len(xs) != len(names):
+                raise ValueError(f"{base}: {len(xs)} values for {len(names)} ports")
+            self.v.update(zip(names, xs, strict=True))
+            return
         xs = values.tolist() if isinstance(values, np.ndarray) else list(values)
         if len(xs) != len(names):
             raise ValueError(f"{base}: {len(xs)} values for {len(names)} ports")
@@ -256,11 +269,39 @@ class PortSlave(Fmi2Slave):
     def _park_references(self) -> None:
         _PARKED.extend((type(self), self, self.log_queue))
 
-    for _name in ("enter_initialization_mode", "terminate", "get_integer", "get_real",
-                  "get_boolean", "get_string", "set_integer", "set_real", "set_boolean",
+    for _name in ("enter_initialization_mode", "terminate", "get_integer",
+                  "get_boolean", "get_string", "set_integer", "set_boolean",
                   "set_string"):
         locals()[_name] = _guarded(_name)
     del _name
+
+    # get_real / set_real run once per component per step: pythonfmu's versions
+    # make one isinstance check and one closure call per value (~35 us per step
+    # here, docs/speed.md). These look the name up directly; a value reference
+    # that is not a Real (or not settable) misses the dict and falls back to
+    # pythonfmu's code, which raises its own error, so the errors stay the same.
+    def get_real(self, vrs):
+        try:
+            v, names = self.v, self._real_vr
+            try:
+                return [float(v[names[vr]]) for vr in vrs]
+            except KeyError:
+                return Fmi2Slave.get_real(self, vrs)
+        except BaseException:
+            self._park_references()
+            raise
+
+    def set_real(self, vrs, values):
+        try:
+            v, names = self.v, self._real_settable_vr
+            try:
+                for vr, x in zip(vrs, values, strict=False):  # as pythonfmu
+                    v[names[vr]] = float(x)
+            except KeyError:
+                Fmi2Slave.set_real(self, vrs, values)
+        except BaseException:
+            self._park_references()
+            raise
 
     def exit_initialization_mode(self) -> None:
         """Check the parameters and set up; on failure log at fmi2Error, never raise."""
@@ -290,8 +331,13 @@ class PortSlave(Fmi2Slave):
             why = self.failed or "fmi2ExitInitializationMode was not called"
             self._fail(f"step at t = {current_time!r} refused: {why}", Fmi2Status.discard)
             return False
-        bad = [f"{n} = {self.v[n]!r}" for n in self._real_inputs
-               if not math.isfinite(self.v[n])]
+        v = self.v
+        # one sum first: finite only if every input is; a non-finite sum (NaN, inf,
+        # or an overflow of huge finite inputs) is decided by the per-input check
+        if not math.isfinite(sum(map(v.__getitem__, self._real_inputs))):
+            bad = [f"{n} = {v[n]!r}" for n in self._real_inputs if not math.isfinite(v[n])]
+        else:
+            bad = None
         if bad:
             self._fail(f"step at t = {current_time!r} refused: non-finite input "
                        + ", ".join(bad), Fmi2Status.discard)
