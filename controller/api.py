@@ -42,13 +42,18 @@ MODE_CHANNELS = {
 }
 
 
+_F64 = np.dtype(np.float64)
+_add_reduce = np.add.reduce
+
+
 def _vec6(name: str, v) -> np.ndarray:
     # fast path for what the FMUs and the bench pass every step (a float64 array
     # of 6): the sum is finite only if every entry is; a non-finite sum (also a
-    # huge finite vector overflowing) goes through the full check below. The
-    # result shares v's data, as np.asarray(...).reshape(-1) of such an array does.
-    if (type(v) is np.ndarray and v.shape == (6,) and v.dtype == np.float64
-            and math.isfinite(v.sum())):
+    # sum of huge finite entries overflowing) goes through the full check below.
+    # The result shares v's data, as np.asarray(...).reshape(-1) of such an array
+    # does. (v.dot(v) is faster but overflows, with a warning, from 1e154.)
+    if (type(v) is np.ndarray and v.shape == (6,) and v.dtype is _F64
+            and math.isfinite(_add_reduce(v))):
         return v
     a = np.asarray(v, dtype=float).reshape(-1)
     if a.shape != (6,):
@@ -169,6 +174,22 @@ def resolve_channels(mode: str, channels: tuple[int, ...] | None) -> tuple[int, 
     return MODE_CHANNELS[mode]
 
 
+_INDEX: dict[tuple[int, ...], np.ndarray] = {}
+
+
+def _index(channels: tuple[int, ...]) -> np.ndarray:
+    """The channel indices as an integer array, built once per tuple (indexing with
+    it picks the same entries as with the list, without converting a list each step)."""
+    try:
+        return _INDEX[channels]
+    except KeyError:
+        idx = _INDEX[channels] = np.array(list(channels), dtype=np.intp)
+        idx.flags.writeable = False
+        return idx
+    except TypeError:  # a list (not hashable): no cache
+        return np.array(list(channels), dtype=np.intp)
+
+
 def channel_signals(mode: str, channels: tuple[int, ...], meas: Measurement, ref: Reference,
                     depth_loop: DepthToPitch | None = None,
                     filt: np.ndarray | None = None) -> ChannelSignals:
@@ -181,7 +202,7 @@ def channel_signals(mode: str, channels: tuple[int, ...], meas: Measurement, ref
     ``filt`` is the controller state's filter vector; in auv_6dof filt[1] holds
     the depth loop's integral of z_d - z.
     """
-    idx = list(channels)
+    idx = _index(channels)
     if mode != "auv_6dof":
         n = len(idx)
         return ChannelSignals(
@@ -218,7 +239,7 @@ def assemble_outputs(mode: str, channels: tuple[int, ...], tau_ch: np.ndarray, s
     tau = np.zeros(6)
     s = np.zeros(6)
     f = np.zeros(6)
-    idx = list(channels)
+    idx = _index(channels)
     tau[idx] = tau_ch
     s[idx] = s_ch
     f[idx] = f_ch
@@ -261,5 +282,5 @@ def saturate(tau_ch: np.ndarray, lo: np.ndarray | None,
     """Clip to [lo, hi] (None: no limit); also return which channels were clipped."""
     if lo is None or hi is None:
         return tau_ch, np.zeros(tau_ch.shape, dtype=bool)
-    out = np.clip(tau_ch, lo, hi)
+    out = np.minimum(np.maximum(tau_ch, lo), hi)  # = np.clip(tau_ch, lo, hi), cheaper
     return out, out != tau_ch

@@ -43,6 +43,7 @@ then the projection. So the only discretisation error is the hold of h and s.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -79,6 +80,13 @@ def robust_shape(kind: str, s: np.ndarray, phi: float) -> np.ndarray:
     if kind == "none":
         return np.zeros_like(s)
     raise ValueError(f"robust must be one of {ROBUST_TERMS}, got {kind!r}")
+
+
+def _frobenius(W: np.ndarray) -> float:
+    """||W||_F as np.linalg.norm(W) computes it for a real array (sqrt of the dot of
+    the raveled array with itself), without its argument handling."""
+    x = W.ravel(order="K")
+    return math.sqrt(x.dot(x))
 
 
 def _phi1(x: np.ndarray) -> np.ndarray:
@@ -196,11 +204,20 @@ class RbfSmc:
         """s = de + Lambda e (s = e for first-order channels: surge speed); with e_max,
         s = de + Lambda clip(e, +/-e_max), so far from the set-point the law asks for
         the rate Lambda e_max, not more (keeps authority to damp on small fins)."""
-        e = sig.e if self.e_max is None else np.clip(sig.e, -self.e_max, self.e_max)
+        # np.minimum(np.maximum(...)) is what np.clip computes, without its dispatch
+        e = sig.e if self.e_max is None else np.minimum(np.maximum(sig.e, -self.e_max),
+                                                        self.e_max)
         return np.where(sig.first_order, e, sig.de + self.Lambda * e)
 
     def activations(self, sig: ChannelSignals) -> np.ndarray:
         """h_i for every channel, shape (n_ch, m)."""
+        if self.rbf_input == "e_de" and self.rbf_input_scale is None:
+            # activations_batch on X = [e, de] written out for its 2 inputs: the same
+            # operations in the same order (the axis-1 sum of 2 terms is a + b),
+            # without building X and the (n_ch, 2, m) difference array
+            C = self._layer.centres
+            d2 = (sig.e[:, None] - C[0]) ** 2 + (sig.de[:, None] - C[1]) ** 2
+            return np.exp(-d2 / (2.0 * self._layer.widths**2))
         if self.rbf_input == "e_de":
             X = np.column_stack([sig.e, sig.de])
             if self.rbf_input_scale is not None:
@@ -232,9 +249,10 @@ class RbfSmc:
             kappa = self.sigma * (np.abs(s) if self.leakage == "e" else np.ones_like(s))
             a = g * kappa[:, None]
             W_new = W + g * (H * s[:, None] - kappa[:, None] * W) * h * _phi1(a * h)
-        W_new = np.where(active[:, None], W_new, W)
+        if not active.all():  # all active: np.where would only copy W_new
+            W_new = np.where(active[:, None], W_new, W)
         if self.W_max is not None:
-            nrm = np.linalg.norm(W_new)
+            nrm = _frobenius(W_new)
             if nrm > self.W_max:
                 W_new = W_new * (self.W_max / nrm)
         return W_new
@@ -242,14 +260,14 @@ class RbfSmc:
     def step(self, state: ControllerState, meas: Measurement, ref: Reference, t: float,
              h: float) -> tuple[ControllerState, ControllerOutputs]:
         """Outputs at t from W_k; advance the state to t + h. Does not mutate ``state``."""
-        if not (np.isfinite(h) and h >= 0):
+        if not (math.isfinite(h) and h >= 0):
             raise ValueError(f"{self.name}.step: h must be finite and >= 0, got {h}")
         sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop,
                               state.filt)
         s = self.sliding(sig)
         H = self.activations(sig)
         W = state.W
-        f_hat = np.sum(W * H, axis=1)
+        f_hat = (W * H).sum(axis=1)  # np.sum's reduction, without its dispatch
         tau_raw = f_hat + self.Kv * s + (self.eps_N + self.b_d) * robust_shape(
             self.robust, s, self.phi)
         tau, sat = saturate(tau_raw, *self.bounds(meas))
@@ -257,7 +275,7 @@ class RbfSmc:
         W_new = self.advance_weights(W, H, s, h, active)
         new = ControllerState(W=W_new, z=state.z.copy(),
                               filt=advance_filters(self.mode, state.filt, sig, h), k=state.k + 1)
-        out = assemble_outputs(self.mode, self.channels, tau, s, f_hat, np.linalg.norm(W),
+        out = assemble_outputs(self.mode, self.channels, tau, s, f_hat, _frobenius(W),
                                meas, sig, self.alloc)
         return new, out
 

@@ -81,15 +81,13 @@ class Circle:
         R, w = self.radius, self.omega
         a = w * t + self.phase
         c, s = np.cos(a), np.sin(a)
-        p = np.zeros(6)
-        v = np.zeros(6)
-        acc = np.zeros(6)
-        p[0], p[1] = self.centre[0] + R * c, self.centre[1] + R * s
-        p[2] = self.z + self.climb_rate * t
-        v[0], v[1], v[2] = -R * w * s, R * w * c, self.climb_rate
-        acc[0], acc[1] = -R * w * w * c, -R * w * w * s
-        p[5] = wrap_angle(a + np.sign(w) * np.pi / 2) if w != 0 else 0.0
-        v[5] = w
+        # each vector built from one list (one array per vector, not zeros + 3
+        # item assignments); the same expressions as entries
+        psi = wrap_angle(a + np.sign(w) * np.pi / 2) if w != 0 else 0.0
+        p = np.array([self.centre[0] + R * c, self.centre[1] + R * s,
+                      self.z + self.climb_rate * t, 0.0, 0.0, psi], dtype=float)
+        v = np.array([-R * w * s, R * w * c, self.climb_rate, 0.0, 0.0, w], dtype=float)
+        acc = np.array([-R * w * w * c, -R * w * w * s, 0.0, 0.0, 0.0, 0.0])
         u = abs(R * w) if self.u_d is None else self.u_d
         return Reference(p, v, acc, u)
 

@@ -55,6 +55,15 @@ def grid_time(t: float) -> float:
     return round(t * 1e9) / 1e9
 
 
+def all_finite(a: np.ndarray) -> bool:
+    """np.all(np.isfinite(a)), without np.all's dispatch (a per-step check).
+
+    (A sum-first check is no faster here once numpy's overflow warning for huge
+    finite entries is silenced.)
+    """
+    return bool(np.isfinite(a).all())
+
+
 class ParameterProblem(ValueError):
     """An impossible parameter; the message names the variable and its value."""
 

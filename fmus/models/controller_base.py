@@ -24,7 +24,7 @@ from controller.allocation import AllocationParams
 from controller.api import MODE_CHANNELS, Measurement, Reference
 from controller.guidance import DepthToPitch
 
-from ..base import Diverged, ParameterProblem, PortSlave
+from ..base import Diverged, ParameterProblem, PortSlave, all_finite
 from ..ports import (
     ETA_DDOT_UNITS,
     ETA_DOT_UNITS,
@@ -194,7 +194,7 @@ class ControllerSlave(PortSlave):
         state, out = self.ctrl.step(self.state, meas, ref, t, h)
         values = np.concatenate([out.tau, out.s, out.f_hat, np.ravel(state.W), state.z,
                                  np.ravel(state.filt)])
-        if not np.all(np.isfinite(values)):
+        if not all_finite(values):
             raise Diverged(f"controller output or state became non-finite at t = {t!r}: "
                            f"tau = {out.tau.tolist()}")
         self.state = state

@@ -13,7 +13,7 @@ import numpy as np
 
 from plant.interface import PlantInputs
 
-from ..base import Diverged, PortSlave
+from ..base import Diverged, PortSlave, all_finite
 from ..ports import (
     ETA_DOT_UNITS,
     ETA_LABELS,
@@ -100,12 +100,12 @@ class PlantSlave(PortSlave):
             x = np.asarray(self.plant.step(self.x, inputs, t, h), dtype=float)
         except (ArithmeticError, ValueError) as exc:  # non-finite state, Euler singularity
             raise Diverged(f"plant step over [{t!r}, {t + h!r}] failed: {exc}") from None
-        if not np.all(np.isfinite(x)):
+        if not all_finite(x):
             bad = int(np.flatnonzero(~np.isfinite(x))[0])
             raise Diverged(f"plant state entry {bad} became {x[bad]!r} over [{t!r}, {t + h!r}]")
         limit = self.v["divergence_limit"]
         nu = x[6:12]
-        if np.max(np.abs(nu)) > limit:
+        if np.abs(nu).max() > limit:
             i = int(np.argmax(np.abs(nu)))
             raise Diverged(f"nu[{i + 1}] = {nu[i]!r} exceeds divergence_limit = {limit!r} at "
                            f"t = {t + h!r}")

@@ -14,7 +14,7 @@ import numpy as np
 from controller.guidance import CircleLos, LineLos, WaypointLos
 from controller.reference import TRAJECTORIES, make_reference
 
-from ..base import Diverged, ParameterProblem, PortSlave, grid_time
+from ..base import Diverged, ParameterProblem, PortSlave, all_finite, grid_time
 from ..ports import ETA_DDOT_UNITS, ETA_DOT_UNITS, ETA_LABELS, ETA_UNITS, Port, vector
 
 N_STEPS = 4  # step set-points offered as parameters
@@ -157,7 +157,7 @@ switching within accept_radius): psi_d from line-of-sight guidance on the measur
         if self.v["trajectory"] == "waypoints" and self.v["u_d_set"] != AUTO:
             ref.u_d = self.v["u_d_set"]
         values = np.concatenate([ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, [ref.u_d]])
-        if not np.all(np.isfinite(values)):
+        if not all_finite(values):
             raise Diverged(f"reference became non-finite at t = {t!r}")
         if self.ref_state is not None:
             self.ref_state = state
