@@ -43,7 +43,6 @@ MODE_CHANNELS = {
 
 
 _F64 = np.dtype(np.float64)
-_add_reduce = np.add.reduce
 
 
 def _vec6(name: str, v) -> np.ndarray:
@@ -51,9 +50,10 @@ def _vec6(name: str, v) -> np.ndarray:
     # of 6): the sum is finite only if every entry is; a non-finite sum (also a
     # sum of huge finite entries overflowing) goes through the full check below.
     # The result shares v's data, as np.asarray(...).reshape(-1) of such an array
-    # does. (v.dot(v) is faster but overflows, with a warning, from 1e154.)
+    # does. Python's sum of the list: a third of np.add.reduce's cost on 6 entries,
+    # and no numpy overflow warning.
     if (type(v) is np.ndarray and v.shape == (6,) and v.dtype is _F64
-            and math.isfinite(_add_reduce(v))):
+            and math.isfinite(sum(v.tolist()))):
         return v
     a = np.asarray(v, dtype=float).reshape(-1)
     if a.shape != (6,):

@@ -17,6 +17,7 @@ import pytest
 from fmus.testing import built_fmus
 from scenarios.cli import main
 from scenarios.master import read_csv
+from scenarios.schema import load_scenario
 
 pytestmark = [pytest.mark.e2e, pytest.mark.fmu]
 
@@ -246,3 +247,62 @@ def test_sweep_writes_one_folder_per_value(fmu_dir, tmp_path):
     assert folders == [f"controller.Gamma={g}" for g in ("100.0", "15.0", "5.0", "50.0")]
     meta = json.loads((tmp_path / "controller.Gamma=50.0" / "run.json").read_text())
     assert meta["scenario_content"]["components"]["controller"]["start"]["Gamma"] == 50.0
+
+
+# --- Plant swap (issue 6): the same controller FMU on Fossen's REMUS 100 ----------------
+
+def _resolved(name: str, fmu_dir: Path) -> dict:
+    return load_scenario(SCENARIOS / f"{name}.toml", fmu_dir=fmu_dir).model_dump()
+
+
+def test_depth_heading_fossen_differs_from_its_base_by_the_plant_fmu_only(fmu_dir):
+    base = _resolved("remus6dof_depth_heading", fmu_dir)
+    swap = _resolved("remus6dof_depth_heading_fossen", fmu_dir)
+    assert swap["components"]["plant"]["fmu"] == "RemusFossenPlant"
+    # everything but the plant's fmu line and the committed regression data is the base's
+    for d in (base, swap):
+        d["components"]["plant"].pop("fmu")
+        d.pop("reference_result")
+        d.pop("description")
+    assert swap == base
+
+
+@pytest.mark.slow
+def test_report_compares_the_two_plants_under_one_controller(run, tmp_path):
+    a, b = run("remus6dof_depth_heading"), run("remus6dof_depth_heading_fossen")
+    for folder in (a, b):
+        m = metrics(folder)
+        print(f"{folder.name}: settling depth {m['settling']['depth']['settling_time']} s, "
+              f"heading {m['settling']['heading']['settling_time']} s; rudder variation "
+              f"{m['controls']['plant.rudder_actual']['total_variation_per_s']:.3g} rad/s")
+        assert m["settling"]["depth"]["settling_time"] <= 120.0
+        assert m["settling"]["heading"]["settling_time"] <= 120.0
+    out = tmp_path / "plants.html"
+    assert main(["report", str(a), str(b), "--out", str(out)]) == 0
+    page = out.read_text()
+    assert "remus6dof_depth_heading (" in page and "remus6dof_depth_heading_fossen (" in page
+    assert "settling / depth / settling_time" in page
+    assert "controls / plant.rudder_actual / total_variation_per_s" in page
+
+
+@pytest.mark.slow
+def test_circle_with_the_fmu_line_alone_turns_at_fossens_turning_limit(run):
+    # The one-line swap runs, but the paper's 10 m circle is tighter than Fossen's
+    # vehicle can turn: with the rudder at the controller's 13.6 deg limit it circles
+    # at its turning radius (21 m measured open loop, docs/fossen.md), outside the
+    # circle. This is why remus6dof_circle_fossen also changes the circle.
+    out = run("remus6dof_circle", "--set", "plant.fmu=RemusFossenPlant")
+    t, x = column(out, "plant.eta[1]")
+    _, y = column(out, "plant.eta[2]")
+    _, u = column(out, "plant.nu[1]")
+    _, v = column(out, "plant.nu[2]")
+    _, r = column(out, "plant.nu[6]")
+    _, rudder = column(out, "plant.rudder_actual")
+    late = t >= 100.0
+    radius = np.hypot(u, v)[late] / np.abs(r[late])
+    saturated = np.mean(np.abs(rudder[late]) >= 0.2374 - 1e-6)
+    print(f"remus6dof_circle with RemusFossenPlant: turning radius {np.mean(radius):.2f} m, "
+          f"rudder at its limit {saturated:.0%} of the time after 100 s")
+    assert np.mean(radius) == pytest.approx(21.0, abs=0.5)
+    assert saturated > 0.9
+    assert np.min(np.hypot(x[late] - 1.0, y[late])) > 10.0  # never reaches the circle
