@@ -41,6 +41,7 @@ from .ports import UNITS, Port, base_name, check_table
 _VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+_F64 = np.dtype(np.float64)
 
 
 def grid_time(t: float) -> float:
@@ -55,13 +56,19 @@ def grid_time(t: float) -> float:
     return round(t * 1e9) / 1e9
 
 
-def all_finite(a: np.ndarray) -> bool:
-    """np.all(np.isfinite(a)), without np.all's dispatch (a per-step check).
+def all_finite(*arrays: np.ndarray) -> bool:
+    """Every entry of every array finite (a per-step check of outputs and states).
 
-    (A sum-first check is no faster here once numpy's overflow warning for huge
-    finite entries is silenced.)
+    One Python sum over the entries first (no numpy dispatch, no overflow
+    warning): it is finite only if every entry is. A non-finite sum (NaN, inf,
+    or an overflow of huge finite entries) is decided by the exact check.
     """
-    return bool(np.isfinite(a).all())
+    total = 0.0
+    for a in arrays:
+        total += sum(a.ravel().tolist())
+    if math.isfinite(total):
+        return True
+    return all(bool(np.isfinite(a).all()) for a in arrays)
 
 
 class ParameterProblem(ValueError):
@@ -230,11 +237,16 @@ class PortSlave(Fmi2Slave):
 
     def set_outputs(self, **values: Any) -> None:
         """Write outputs by name: vectors by their base name, scalars directly."""
+        v, vectors = self.v, self._vectors
         for k, x in values.items():
-            if k in self._vectors:
-                self.set_vec(k, x)
+            names = vectors.get(k)
+            if names is None:
+                v[k] = float(x)
+            elif (type(x) is np.ndarray and x.dtype is _F64 and x.ndim == 1
+                  and len(x) == len(names)):
+                v.update(zip(names, x.tolist(), strict=False))  # lengths checked above
             else:
-                self.v[k] = float(x)
+                self.set_vec(k, x)
 
     # ------------------------------------------------------------ hooks to override
     def setup(self) -> None:

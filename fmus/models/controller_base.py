@@ -192,9 +192,7 @@ class ControllerSlave(PortSlave):
     def step(self, t: float, h: float) -> None:
         meas, ref = self.measurement()
         state, out = self.ctrl.step(self.state, meas, ref, t, h)
-        values = np.concatenate([out.tau, out.s, out.f_hat, np.ravel(state.W), state.z,
-                                 np.ravel(state.filt)])
-        if not all_finite(values):
+        if not all_finite(out.tau, out.s, out.f_hat, state.W, state.z, state.filt):
             raise Diverged(f"controller output or state became non-finite at t = {t!r}: "
                            f"tau = {out.tau.tolist()}")
         self.state = state

@@ -104,9 +104,9 @@ class PlantSlave(PortSlave):
             bad = int(np.flatnonzero(~np.isfinite(x))[0])
             raise Diverged(f"plant state entry {bad} became {x[bad]!r} over [{t!r}, {t + h!r}]")
         limit = self.v["divergence_limit"]
-        nu = x[6:12]
-        if np.abs(nu).max() > limit:
-            i = int(np.argmax(np.abs(nu)))
+        nu = x[6:12].tolist()  # six scalars: Python's max beats numpy's dispatch
+        if max(map(abs, nu)) > limit:
+            i = max(range(6), key=lambda j: abs(nu[j]))
             raise Diverged(f"nu[{i + 1}] = {nu[i]!r} exceeds divergence_limit = {limit!r} at "
                            f"t = {t + h!r}")
         self.x = x

@@ -9,6 +9,8 @@ reference at the start time.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controller.guidance import CircleLos, LineLos, WaypointLos
@@ -156,8 +158,8 @@ switching within accept_radius): psi_d from line-of-sight guidance on the measur
             state, ref = self.traj.step(self.ref_state, t, self.vec("eta"))
         if self.v["trajectory"] == "waypoints" and self.v["u_d_set"] != AUTO:
             ref.u_d = self.v["u_d_set"]
-        values = np.concatenate([ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot, [ref.u_d]])
-        if not all_finite(values):
+        if not (all_finite(ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot)
+                and math.isfinite(ref.u_d)):
             raise Diverged(f"reference became non-finite at t = {t!r}")
         if self.ref_state is not None:
             self.ref_state = state

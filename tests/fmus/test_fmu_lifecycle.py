@@ -154,6 +154,7 @@ def test_diverging_state_is_discarded_with_a_message(make):
     with pytest.raises(FMICallException) as exc:
         inst.slave.doStep(0.0, 1.0)
     assert exc.value.status == 2
+    assert "nu[1] = " in inst.log_text()  # the surge entry, the one pushed
     assert "exceeds divergence_limit = 50.0" in inst.log_text()
     np.testing.assert_array_equal(inst.get("eta"), eta_before)
 
@@ -165,3 +166,14 @@ def test_library_failure_in_a_step_is_discarded_with_its_message(make):
         inst.slave.doStep(0.0, 1.0)
     assert exc.value.status == 2
     assert "exceeds 0.25 s" in inst.log_text()
+
+
+def test_all_finite_decides_overflowing_sums_exactly():
+    from fmus.base import all_finite
+
+    assert all_finite(np.array([1.0, -2.0]), np.zeros((2, 3)))
+    # huge finite entries overflow the fast sum: the exact check keeps them finite
+    assert all_finite(np.array([1e308, 1e308]), np.array([-1e308]))
+    assert not all_finite(np.array([1.0]), np.array([[0.0, math.nan]]))
+    assert not all_finite(np.array([math.inf, -math.inf]))  # the sum is NaN
+    assert not all_finite(np.array([1e308, 1e308, math.inf]))
