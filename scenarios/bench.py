@@ -852,17 +852,22 @@ def _parse_what(items: list[str] | None) -> tuple[set[str], dict[str, str]]:
 
 
 def cli_bench(args) -> int:
-    """``remus-cosim bench [--fmu-dir DIR] [--what compare overhead growth memory profile
-    stop=100 scenarios=paper_steering,remus6dof_depth_heading]``."""
+    """``remus-cosim bench [--fmu-dir DIR] [--what compare libcosim overhead growth memory
+    profile all] [--stop 100] [--scenarios paper_steering,remus6dof_depth_heading]``.
+
+    ``stop=`` and ``scenarios=`` words inside ``--what`` are still read (older spelling).
+    """
     try:
         what, opts = _parse_what(getattr(args, "what", None))
-        stop = float(getattr(args, "stop", None) or opts.get("stop", BENCH_STOP))
+        stop = getattr(args, "stop", None)
+        stop = float(opts.get("stop", BENCH_STOP) if stop is None else stop)
         if not (stop > 0 and math.isfinite(stop)):
             raise BenchError(f"stop={stop!r}: must be a positive number of seconds")
     except (BenchError, ValueError) as e:
         print(f"remus-cosim bench: {e}", file=sys.stderr)
         return 2
-    names = opts.get("scenarios", ",".join(BENCH_SCENARIOS)).split(",")
+    names = (getattr(args, "scenarios", None) or opts.get("scenarios", ",".join(BENCH_SCENARIOS))
+             ).split(",")
     fmu_dir = Path(getattr(args, "fmu_dir", None) or "build/fmus")
     print(f"remus-cosim bench on {machine()}")
     print("  other jobs on this machine slow the wall-clock figures; loop CPU is this "

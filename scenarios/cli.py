@@ -58,7 +58,12 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--out", default="report.html")
     elif name == "bench":
         p.add_argument("--fmu-dir", default="build/fmus")
-        p.add_argument("--what", nargs="*", help="which benchmarks (default: all)")
+        p.add_argument("--what", nargs="*",
+                       help="which benchmarks: compare libcosim overhead growth memory "
+                            "profile all (default: all but profile)")
+        p.add_argument("--stop", type=float, help="simulated seconds per run (default 100)")
+        p.add_argument("--scenarios", help="comma-separated scenario names (default: "
+                                           "paper_steering,remus6dof_depth_heading)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -104,6 +104,17 @@ def test_bench_command_tiny_in_process(fmu_dir, capsys):
     assert "load average" in out and "cores" in out
 
 
+def test_bench_stop_and_scenarios_options(fmu_dir, capsys):
+    status = main(["bench", "--fmu-dir", str(fmu_dir), "--what", "compare", "--stop", "0.3",
+                   "--scenarios", "remus6dof_depth_heading"])
+    out = capsys.readouterr().out
+    assert status == 0, out
+    assert "== remus6dof_depth_heading: 0.3 s at 0.01 s (30 steps)" in out
+    assert "paper_steering" not in out
+    assert main(["bench", "--fmu-dir", str(fmu_dir), "--stop", "-1"]) == 2
+    assert "stop=-1.0: must be a positive number" in capsys.readouterr().err
+
+
 def test_bench_command_bad_what_is_status_2(fmu_dir, capsys):
     assert main(["bench", "--fmu-dir", str(fmu_dir), "--what", "fast"]) == 2
     assert "allowed compare" in capsys.readouterr().err
