@@ -493,12 +493,31 @@ def time_master(sc: Scenario, fmus: FmuSet) -> Timing:
         w0, c0 = time.perf_counter(), time.process_time()
         m._loop()
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        exchange = exchange_cost(m)
     finally:
         m._shutdown()
     res = Result(columns=m.columns, time=m._time, data=m._data, n_rows=m._row,
                  status="completed", steps_done=m.n_steps, t_end=m.t_stop, wall_time=wall)
     return Timing("(b) master+FMUs", wall, cpu, init, m.n_steps * m.h, m.n_steps,
-                  len(m.slaves), res)
+                  len(m.slaves), res, extra={"exchange_us": exchange})
+
+
+def exchange_cost(m: Master, repeats: int = 2000) -> float:
+    """CPU us per step of the data exchange alone: every slave's fmi2SetReal + fmi2GetReal.
+
+    Measured on the run's own instances after the run (same value references,
+    same counts), without stepping: the inputs are set to the values they
+    already hold. This is the part of (b) - (a) that no slave code can remove:
+    pythonfmu builds a Python list entry per value and calls the slave's
+    set_real/get_real, fmpy goes through ctypes.
+    """
+    fmu_slaves = [s for s in m.slaves.values() if hasattr(s, "set_inputs")]
+    c0 = time.process_time()
+    for _ in range(repeats):
+        for s in fmu_slaves:
+            s.set_inputs()
+            s.get_outputs()
+    return (time.process_time() - c0) / repeats * 1e6
 
 
 def time_libcosim(sc: Scenario, work: Path, compare: Result | None = None) -> Timing:
@@ -735,6 +754,10 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
                 f"{', '.join(c.extra['compared'])}")
         out(f"  FMI overhead ((b) - (a)) per component per step: {fmi_us:.1f} us wall, "
             f"{fmi_cpu_us:.1f} us CPU")
+        ex = b.extra["exchange_us"]
+        a_step = a.cpu / n * 1e6
+        out(f"  of it, fmi2SetReal + fmi2GetReal alone (every component, no step): {ex:.1f} us "
+            f"per step, CPU; (a) plus only that would be {(a_step + ex) / a_step:.2f} x (a)")
         ratio, cpu_ratio = b.wall / a.wall, b.cpu / a.cpu
         out(f"  target (b)/(a) <= {TARGET_RATIO}: wall {ratio:.2f} "
             f"{_verdict(ratio <= TARGET_RATIO)}, CPU {cpu_ratio:.2f} "
@@ -745,7 +768,8 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
                 f"CPU {b.cpu:.2f} s {_verdict(b.cpu <= tw)}")
         figs.update(a_wall=a.wall, a_cpu=a.cpu, b_wall=b.wall, b_cpu=b.cpu,
                     c_wall=None if c is None else c.wall, ratio=ratio, cpu_ratio=cpu_ratio,
-                    fmi_us=fmi_us, fmi_cpu_us=fmi_cpu_us, bit_for_bit=same, max_diff=diff)
+                    fmi_us=fmi_us, fmi_cpu_us=fmi_cpu_us, bit_for_bit=same, max_diff=diff,
+                    exchange_us=ex)
     if "overhead" in what:
         o = measure_overhead(sc)
         us, cpu_us = o["us_per_component_step"], null_overhead_cpu(sc)

@@ -98,6 +98,8 @@ def test_bench_command_tiny_in_process(fmu_dir, capsys):
     assert status == 0, out
     assert "(a) monolithic" in out and "(b) master+FMUs" in out
     assert "trajectories: bit for bit" in out
+    m = re.search(r"fmi2SetReal \+ fmi2GetReal alone .*?: (\S+) us per step", out)
+    assert m is not None and float(m.group(1)) > 0.0, out
     assert "master's own overhead" in out and "per component per step: wall" in out
     assert "slope" in out and "tracemalloc peak" in out
     assert "profile (b) master+FMUs" in out and "controller.step (library)" in out
