@@ -16,6 +16,7 @@ positive stern plane gives a negative pitch moment (nose down).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,11 +67,15 @@ class AllocationParams:
 
     def limits(self, u: float) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds of (X, M, N) reachable at surge speed u."""
+        lo, hi = self.limits_scalar(u)
+        return np.array(lo), np.array(hi)
+
+    def limits_scalar(self, u: float) -> tuple[list[float], list[float]]:
+        """``limits`` as two lists of 3 numbers."""
         u2 = max(u * u, self.u_min ** 2)
         m = abs(self.M_uuds) * u2 * self.fin_limit
         n = abs(self.N_uudr) * u2 * self.fin_limit
-        return (np.array([self.thrust(self.rpm_min), -m, -n]),
-                np.array([self.thrust(self.rpm_max), m, n]))
+        return [self.thrust(self.rpm_min), -m, -n], [self.thrust(self.rpm_max), m, n]
 
 
 @dataclass(frozen=True)
@@ -92,3 +97,22 @@ def allocate(a: AllocationParams, X: float, M: float, N: float, u: float) -> Act
         rudder=float(np.clip(dr, -a.fin_limit, a.fin_limit)),
         stern_plane=float(np.clip(ds, -a.fin_limit, a.fin_limit)),
         propeller_rpm=float(np.clip(n, a.rpm_min, a.rpm_max)), saturated=sat)
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """float(np.clip(x, lo, hi)) for lo <= hi: a tie keeps x, NaN stays NaN."""
+    x = x if (x >= lo or x != x) else lo
+    return float(x if (x <= hi or x != x) else hi)
+
+
+def allocate_scalar(a: AllocationParams, X: float, M: float, N: float,
+                    u: float) -> tuple[float, float, float]:
+    """(rudder, stern_plane, propeller_rpm) of ``allocate`` (same arithmetic, in Python
+    floats: np.sign(0.0) and np.sign(-0.0) are 0.0, np.sqrt is the IEEE square root)."""
+    u2 = max(u * u, a.u_min ** 2)
+    dr = N / (a.N_uudr * u2)
+    ds = M / (a.M_uuds * u2)
+    sgn = 1.0 if X > 0.0 else (-1.0 if X < 0.0 else (0.0 if X == 0.0 else X))
+    n = a.rpm_nominal * sgn * math.sqrt(abs(X) / a.X_prop_nominal)
+    return (_clip(dr, -a.fin_limit, a.fin_limit), _clip(ds, -a.fin_limit, a.fin_limit),
+            _clip(n, a.rpm_min, a.rpm_max))

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .allocation import AllocationParams
+from .allocation import AllocationParams, allocate_scalar
 from .api import (
     ChannelSignals,
     ControllerOutputs,
@@ -62,9 +62,10 @@ from .api import (
     resolve_channels,
     saturate,
 )
-from .guidance import DepthToPitch
+from .guidance import DepthToPitch, wrap_angle
 from .rbf import RBF_INPUTS, RbfLayer, channel_input, paper_centres
 
+_F64 = np.dtype(np.float64)
 ROBUST_TERMS = ("sign", "sat", "tanh", "none")
 LEAKAGES = ("none", "sigma", "e")
 
@@ -168,6 +169,24 @@ class RbfSmc:
         set_("W0", W0)
         if self.mode == "auv_6dof" and self.alloc is None:
             set_("alloc", AllocationParams())
+        # constants of the scalar fast path of ``step`` (the config is frozen: its gain
+        # arrays are read here once, as Python floats). Up to 7 nodes only: numpy sums a
+        # row of fewer than 8 entries sequentially, longer ones pairwise (8 partial sums)
+        fast = self.rbf_input == "e_de" and self.rbf_input_scale is None \
+            and self.leakage == "none" and layer.n_nodes < 8
+        set_("_fast", fast)
+        if fast:
+            den = 2.0 * layer.widths**2
+            set_("_nodes", tuple(zip(layer.centres[0].tolist(), layer.centres[1].tolist(),
+                                     den.tolist(), strict=True)))
+            set_("_shape_W", (n, layer.n_nodes))
+            set_("_gains", tuple(zip(self.Lambda.tolist(), self.Kv.tolist(),
+                                     (self.eps_N + self.b_d).tolist(), self.Gamma.tolist(),
+                                     strict=True)))
+            set_("_e_max", None if self.e_max is None else tuple(
+                zip((-self.e_max).tolist(), self.e_max.tolist(), strict=True)))
+            set_("_tau_max", None if self.tau_max is None else tuple(
+                zip((-self.tau_max).tolist(), self.tau_max.tolist(), strict=True)))
 
     @property
     def n_channels(self) -> int:
@@ -262,6 +281,157 @@ class RbfSmc:
         """Outputs at t from W_k; advance the state to t + h. Does not mutate ``state``."""
         if not (math.isfinite(h) and h >= 0):
             raise ValueError(f"{self.name}.step: h must be finite and >= 0, got {h}")
+        W = state.W
+        if self._fast and type(W) is np.ndarray and W.dtype == _F64 \
+                and W.shape == self._shape_W:
+            return self._step_scalar(state, meas, ref, h)
+        return self._step_arrays(state, meas, ref, h)
+
+    def _step_scalar(self, state: ControllerState, meas: Measurement, ref: Reference,
+                     h: float) -> tuple[ControllerState, ControllerOutputs]:
+        """``_step_arrays`` for rbf_input "e_de" without scale and no leakage, per channel
+        on Python floats: the same operations in the same order on the same values
+        (checked bit for bit, tests/controller/test_rbf_smc_fast.py). What stays in numpy:
+        exp of the activation batch and tanh of the robust term (numpy's SIMD exp/tanh
+        and libm's may differ in the last bit), the norm of W (BLAS dot). The max/min
+        below are written as numpy's np.maximum/np.minimum pick (the second operand on a
+        tie, so 0.0 vs -0.0 as numpy; NaN propagated)."""
+        mode = self.mode
+        first: tuple[bool, ...]
+        theta_d = 0.0
+        if mode != "auv_6dof":
+            eta_d, eta = ref.eta_d.tolist(), meas.eta.tolist()
+            eta_d_dot, eta_dot = ref.eta_d_dot.tolist(), meas.eta_dot.tolist()
+            ch = self.channels
+            E = [eta_d[i] - eta[i] for i in ch]
+            DE = [eta_d_dot[i] - eta_dot[i] for i in ch]
+            first = (False,) * len(ch)
+        else:
+            loop = self.depth_loop if self.depth_loop is not None else DepthToPitch()
+            filt = state.filt
+            z_int = 0.0 if filt is None else float(filt[1])
+            eta_d, eta = ref.eta_d.tolist(), meas.eta.tolist()
+            eta_d_dot, eta_dot = ref.eta_d_dot.tolist(), meas.eta_dot.tolist()
+            u = meas.nu.item(0)
+            theta_d, theta_d_dot, clipped = loop.pitch_command(eta_d[2], eta_d_dot[2],
+                                                               eta[2], eta_dot[2], z_int)
+            E = [ref.u_d - u, theta_d - eta[4], wrap_angle(eta_d[5] - eta[5])]
+            DE = [0.0, theta_d_dot - eta_dot[4], eta_d_dot[5] - eta_dot[5]]
+            first = (True, False, False)
+            e_z = eta_d[2] - eta[2]
+        # sliding variable (with the clip of e to +/- e_max, np.minimum(np.maximum(...)))
+        if self._e_max is not None:
+            Ec = []
+            for e, (lo, hi) in zip(E, self._e_max, strict=True):
+                e = e if (e > lo or e != e) else lo
+                Ec.append(e if (e < hi or e != e) else hi)
+        else:
+            Ec = E
+        gains = self._gains
+        S = [ec if fo else de + g[0] * ec
+             for ec, de, fo, g in zip(Ec, DE, first, gains, strict=True)]
+        # activations: exp(-((e - c0)^2 + (de - c1)^2) / (2 b^2)) for every channel and
+        # node, one np.exp on the (flat) batch
+        nodes = self._nodes
+        D = [-((e - c0) * (e - c0) + (de - c1) * (de - c1)) / dn
+             for e, de in zip(E, DE, strict=True) for c0, c1, dn in nodes]
+        Hf = np.exp(np.array(D)).tolist()
+        m = len(nodes)
+        Wl = state.W.tolist()
+        # robust term shape
+        robust = self.robust
+        if robust == "sign":
+            R = [1.0 if s > 0.0 else (-1.0 if s < 0.0 else (0.0 if s == 0.0 else s))
+                 for s in S]
+        elif robust == "tanh":
+            phi = self.phi
+            R = np.tanh(np.array([s / phi for s in S])).tolist()
+        elif robust == "sat":
+            phi = self.phi
+            R = []
+            for s in S:
+                x = s / phi
+                x = x if (x >= -1.0 or x != x) else -1.0  # np.clip: ties keep x
+                R.append(x if (x <= 1.0 or x != x) else 1.0)
+        else:  # "none" (validated in __post_init__)
+            R = [0.0] * len(S)
+        # f_hat = sum_j W_ij H_ij (numpy's sum of a short row: sequential from 0.0),
+        # tau_raw = f_hat + Kv s + (eps_N + b_d) shape
+        F = []
+        T = []
+        for i, (row, s, r, g) in enumerate(zip(Wl, S, R, gains, strict=True)):
+            acc = 0.0
+            k = i * m
+            for w in row:
+                acc += w * Hf[k]
+                k += 1
+            F.append(acc)
+            T.append(acc + g[1] * s + g[2] * r)
+        # saturation (bounds as ``bounds``: tau_max, and in auv_6dof the actuators' reach)
+        lo = hi = None
+        if self._tau_max is not None:
+            lo = [b[0] for b in self._tau_max]
+            hi = [b[1] for b in self._tau_max]
+        if mode == "auv_6dof":
+            alo, ahi = self.alloc.limits_scalar(u)
+            if lo is None:
+                lo, hi = alo, ahi
+            else:
+                lo = [a if (a > b or a != a) else b for a, b in zip(lo, alo, strict=True)]
+                hi = [a if (a < b or a != a) else b for a, b in zip(hi, ahi, strict=True)]
+        if lo is None or hi is None:
+            tau = T
+            active = (True,) * len(T)
+        else:
+            tau = []
+            for x, a, b in zip(T, lo, hi, strict=True):
+                y = x if (x > a or x != x) else a
+                tau.append(y if (y < b or y != y) else b)
+            if self.freeze_when_saturated:
+                active = [y == x for x, y in zip(T, tau, strict=True)]
+            else:
+                active = (True,) * len(T)
+        # weights: W + h Gamma H s, rows of saturated channels held
+        rows = []
+        for i, (row, s, g, act) in enumerate(zip(Wl, S, gains, active, strict=True)):
+            if act:
+                hg = h * g[3]
+                k = i * m
+                new_row = []
+                for w in row:
+                    new_row.append(w + hg * Hf[k] * s)
+                    k += 1
+                rows.append(new_row)
+            else:
+                rows.append(row)
+        W_new = np.array(rows)
+        if self.W_max is not None:
+            nrm = _frobenius(W_new)
+            if nrm > self.W_max:
+                W_new = W_new * (self.W_max / nrm)
+        filt_new = state.filt.copy()
+        if mode == "auv_6dof" and not clipped:
+            filt_new[1] += h * e_z
+        new = ControllerState(W=W_new, z=state.z.copy(), filt=filt_new, k=state.k + 1)
+        # outputs: channel values in their 6-DOF slots, actuators in auv_6dof
+        tau6 = [0.0] * 6
+        s6 = [0.0] * 6
+        f6 = [0.0] * 6
+        for i, x, y, z in zip(self.channels, tau, S, F, strict=True):
+            tau6[i], s6[i], f6[i] = x, y, z
+        rudder = stern = rpm = 0.0
+        if mode == "auv_6dof":
+            if self.alloc is None:
+                raise ValueError("mode 'auv_6dof' needs allocation parameters (config.alloc)")
+            rudder, stern, rpm = allocate_scalar(self.alloc, tau6[0], tau6[4], tau6[5], u)
+        out = ControllerOutputs(tau=np.array(tau6), rudder=rudder, stern_plane=stern,
+                                propeller_rpm=rpm, s=np.array(s6), f_hat=np.array(f6),
+                                W_norm=float(_frobenius(state.W)), theta_d=theta_d)
+        return new, out
+
+    def _step_arrays(self, state: ControllerState, meas: Measurement, ref: Reference,
+                     h: float) -> tuple[ControllerState, ControllerOutputs]:
+        """The law on numpy arrays, through the public pieces (any configuration)."""
         sig = channel_signals(self.mode, self.channels, meas, ref, self.depth_loop,
                               state.filt)
         s = self.sliding(sig)
