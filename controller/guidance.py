@@ -24,6 +24,7 @@ theta_d_dot = -(dz_d - dz) / (Delta_z (1 + ((z_d - z)/Delta_z)^2)) - k_i (z_d - 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,8 @@ import numpy as np
 
 def wrap_angle(a):
     """Wrap to [-pi, pi)."""
+    if type(a) is float:  # the scalar branch below without np.ndim: the same float ops
+        return (a + math.pi) % (2.0 * math.pi) - math.pi
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi if np.ndim(a) else \
         float((a + np.pi) % (2.0 * np.pi) - np.pi)
 

@@ -331,12 +331,11 @@ class RbfSmc:
         S = [ec if fo else de + g[0] * ec
              for ec, de, fo, g in zip(Ec, DE, first, gains, strict=True)]
         # activations: exp(-((e - c0)^2 + (de - c1)^2) / (2 b^2)) for every channel and
-        # node, one np.exp on the (flat) batch
+        # node, one np.exp on the (n_ch, m) batch
         nodes = self._nodes
-        D = [-((e - c0) * (e - c0) + (de - c1) * (de - c1)) / dn
-             for e, de in zip(E, DE, strict=True) for c0, c1, dn in nodes]
-        Hf = np.exp(np.array(D)).tolist()
-        m = len(nodes)
+        Hl = np.exp(np.array([[-((a := e - c0) * a + (b := de - c1) * b) / dn
+                               for c0, c1, dn in nodes]
+                              for e, de in zip(E, DE, strict=True)])).tolist()
         Wl = state.W.tolist()
         # robust term shape
         robust = self.robust
@@ -359,12 +358,10 @@ class RbfSmc:
         # tau_raw = f_hat + Kv s + (eps_N + b_d) shape
         F = []
         T = []
-        for i, (row, s, r, g) in enumerate(zip(Wl, S, R, gains, strict=True)):
+        for row, hrow, s, r, g in zip(Wl, Hl, S, R, gains, strict=True):
             acc = 0.0
-            k = i * m
-            for w in row:
-                acc += w * Hf[k]
-                k += 1
+            for w, x in zip(row, hrow, strict=True):
+                acc += w * x
             F.append(acc)
             T.append(acc + g[1] * s + g[2] * r)
         # saturation (bounds as ``bounds``: tau_max, and in auv_6dof the actuators' reach)
@@ -393,15 +390,10 @@ class RbfSmc:
                 active = (True,) * len(T)
         # weights: W + h Gamma H s, rows of saturated channels held
         rows = []
-        for i, (row, s, g, act) in enumerate(zip(Wl, S, gains, active, strict=True)):
+        for row, hrow, s, g, act in zip(Wl, Hl, S, gains, active, strict=True):
             if act:
                 hg = h * g[3]
-                k = i * m
-                new_row = []
-                for w in row:
-                    new_row.append(w + hg * Hf[k] * s)
-                    k += 1
-                rows.append(new_row)
+                rows.append([w + hg * x * s for w, x in zip(row, hrow, strict=True)])
             else:
                 rows.append(row)
         W_new = np.array(rows)

@@ -80,10 +80,16 @@ class Circle:
     def evaluate(self, t: float, eta=None) -> Reference:
         R, w = self.radius, self.omega
         a = w * t + self.phase
-        c, s = np.cos(a), np.sin(a)
+        # numpy's cos and sin (not math's: they may differ in the last bit), their values
+        # as Python floats for the cheaper arithmetic below (the same IEEE operations)
+        c, s = float(np.cos(a)), float(np.sin(a))
         # each vector built from one list (one array per vector, not zeros + 3
         # item assignments); the same expressions as entries
-        psi = wrap_angle(a + np.sign(w) * np.pi / 2) if w != 0 else 0.0
+        if w != 0:
+            sgn = (1.0 if w > 0 else -1.0) if type(w) is float else np.sign(w)  # w finite
+            psi = wrap_angle(a + sgn * np.pi / 2)
+        else:
+            psi = 0.0
         p = np.array([self.centre[0] + R * c, self.centre[1] + R * s,
                       self.z + self.climb_rate * t, 0.0, 0.0, psi], dtype=float)
         v = np.array([-R * w * s, R * w * c, self.climb_rate, 0.0, 0.0, w], dtype=float)
@@ -117,8 +123,23 @@ class Step:
             _v6("Step.values[k]", v)
         if self.rise_time < 0:
             raise ValueError(f"Step.rise_time must be >= 0, got {self.rise_time}")
+        # every value a tuple of 6 numbers (immutable): evaluate's scalar path on their
+        # floats, converted once here
+        flat = all(type(v) is tuple and np.shape(v) == (6,) for v in self.values)
+        object.__setattr__(self, "_vals", tuple(np.asarray(v, dtype=float).tolist()
+                                                for v in self.values) if flat else None)
 
     def evaluate(self, t: float, eta=None) -> Reference:
+        vals = self._vals
+        if self.rise_time == 0 and vals is not None:
+            # the loop below for true steps, entry by entry on Python floats (the same
+            # additions of the same jumps in the same order)
+            p = vals[0]
+            for k in range(1, len(vals)):
+                if t >= self.times[k]:
+                    prev, cur = vals[k - 1], vals[k]
+                    p = [x + (b - a) for x, a, b in zip(p, prev, cur, strict=True)]
+            return Reference(np.array(p), np.zeros(6), np.zeros(6), self.u_d)
         vals = [np.asarray(v, dtype=float) for v in self.values]
         p = vals[0].copy()
         v = np.zeros(6)
