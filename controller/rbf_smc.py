@@ -180,13 +180,15 @@ class RbfSmc:
             set_("_nodes", tuple(zip(layer.centres[0].tolist(), layer.centres[1].tolist(),
                                      den.tolist(), strict=True)))
             set_("_shape_W", (n, layer.n_nodes))
-            set_("_gains", tuple(zip(self.Lambda.tolist(), self.Kv.tolist(),
-                                     (self.eps_N + self.b_d).tolist(), self.Gamma.tolist(),
-                                     strict=True)))
-            set_("_e_max", None if self.e_max is None else tuple(
-                zip((-self.e_max).tolist(), self.e_max.tolist(), strict=True)))
-            set_("_tau_max", None if self.tau_max is None else tuple(
-                zip((-self.tau_max).tolist(), self.tau_max.tolist(), strict=True)))
+            # per channel: 6-DOF slot, first order, Lambda, Kv, eps_N + b_d, Gamma and the
+            # clip of e (+/-e_max, +/-inf without)
+            first = (True, False, False) if self.mode == "auv_6dof" else (False,) * n
+            em = np.full(n, np.inf) if self.e_max is None else self.e_max
+            set_("_chan", tuple(zip(ch, first, self.Lambda.tolist(), self.Kv.tolist(),
+                                    (self.eps_N + self.b_d).tolist(), self.Gamma.tolist(),
+                                    (-em).tolist(), em.tolist(), strict=True)))
+            set_("_tau_max", None if self.tau_max is None else
+                 ((-self.tau_max).tolist(), self.tau_max.tolist()))
 
     @property
     def n_channels(self) -> int:
@@ -295,49 +297,39 @@ class RbfSmc:
         exp of the activation batch and tanh of the robust term (numpy's SIMD exp/tanh
         and libm's may differ in the last bit), the norm of W (BLAS dot). The max/min
         below are written as numpy's np.maximum/np.minimum pick (the second operand on a
-        tie, so 0.0 vs -0.0 as numpy; NaN propagated)."""
+        tie, so 0.0 vs -0.0 as numpy; NaN propagated); a clip to +/-inf is the identity."""
         mode = self.mode
-        first: tuple[bool, ...]
         theta_d = 0.0
+        eta_d, eta = ref.eta_d.tolist(), meas.eta.tolist()
+        eta_d_dot, eta_dot = ref.eta_d_dot.tolist(), meas.eta_dot.tolist()
         if mode != "auv_6dof":
-            eta_d, eta = ref.eta_d.tolist(), meas.eta.tolist()
-            eta_d_dot, eta_dot = ref.eta_d_dot.tolist(), meas.eta_dot.tolist()
             ch = self.channels
             E = [eta_d[i] - eta[i] for i in ch]
             DE = [eta_d_dot[i] - eta_dot[i] for i in ch]
-            first = (False,) * len(ch)
         else:
             loop = self.depth_loop if self.depth_loop is not None else DepthToPitch()
             filt = state.filt
             z_int = 0.0 if filt is None else float(filt[1])
-            eta_d, eta = ref.eta_d.tolist(), meas.eta.tolist()
-            eta_d_dot, eta_dot = ref.eta_d_dot.tolist(), meas.eta_dot.tolist()
             u = meas.nu.item(0)
             theta_d, theta_d_dot, clipped = loop.pitch_command(eta_d[2], eta_d_dot[2],
                                                                eta[2], eta_dot[2], z_int)
             E = [ref.u_d - u, theta_d - eta[4], wrap_angle(eta_d[5] - eta[5])]
             DE = [0.0, theta_d_dot - eta_dot[4], eta_d_dot[5] - eta_dot[5]]
-            first = (True, False, False)
             e_z = eta_d[2] - eta[2]
-        # sliding variable (with the clip of e to +/- e_max, np.minimum(np.maximum(...)))
-        if self._e_max is not None:
-            Ec = []
-            for e, (lo, hi) in zip(E, self._e_max, strict=True):
-                e = e if (e > lo or e != e) else lo
-                Ec.append(e if (e < hi or e != e) else hi)
-        else:
-            Ec = E
-        gains = self._gains
-        S = [ec if fo else de + g[0] * ec
-             for ec, de, fo, g in zip(Ec, DE, first, gains, strict=True)]
-        # activations: exp(-((e - c0)^2 + (de - c1)^2) / (2 b^2)) for every channel and
-        # node, one np.exp on the (n_ch, m) batch
+        # per channel: s = de + Lambda clip(e, +/-e_max) (s = clip(e) if first order) and
+        # the activations' exponents -((e - c0)^2 + (de - c1)^2) / (2 b^2), one np.exp on
+        # the (n_ch, m) batch
+        chan = self._chan
         nodes = self._nodes
-        Hl = np.exp(np.array([[-((a := e - c0) * a + (b := de - c1) * b) / dn
-                               for c0, c1, dn in nodes]
-                              for e, de in zip(E, DE, strict=True)])).tolist()
-        Wl = state.W.tolist()
-        # robust term shape
+        S = []
+        D = []
+        for e, de, c in zip(E, DE, chan, strict=True):
+            lo, hi = c[6], c[7]
+            ec = e if (e > lo or e != e) else lo
+            ec = ec if (ec < hi or ec != ec) else hi
+            S.append(ec if c[1] else de + c[2] * ec)
+            D.append([-((a := e - c0) * a + (b := de - c1) * b) / dn for c0, c1, dn in nodes])
+        Hl = np.exp(np.array(D)).tolist()
         robust = self.robust
         if robust == "sign":
             R = [1.0 if s > 0.0 else (-1.0 if s < 0.0 else (0.0 if s == 0.0 else s))
@@ -354,21 +346,10 @@ class RbfSmc:
                 R.append(x if (x <= 1.0 or x != x) else 1.0)
         else:  # "none" (validated in __post_init__)
             R = [0.0] * len(S)
-        # f_hat = sum_j W_ij H_ij (numpy's sum of a short row: sequential from 0.0),
-        # tau_raw = f_hat + Kv s + (eps_N + b_d) shape
-        F = []
-        T = []
-        for row, hrow, s, r, g in zip(Wl, Hl, S, R, gains, strict=True):
-            acc = 0.0
-            for w, x in zip(row, hrow, strict=True):
-                acc += w * x
-            F.append(acc)
-            T.append(acc + g[1] * s + g[2] * r)
-        # saturation (bounds as ``bounds``: tau_max, and in auv_6dof the actuators' reach)
+        # output limits (as ``bounds``: tau_max, and in auv_6dof the actuators' reach)
         lo = hi = None
         if self._tau_max is not None:
-            lo = [b[0] for b in self._tau_max]
-            hi = [b[1] for b in self._tau_max]
+            lo, hi = self._tau_max
         if mode == "auv_6dof":
             alo, ahi = self.alloc.limits_scalar(u)
             if lo is None:
@@ -376,26 +357,34 @@ class RbfSmc:
             else:
                 lo = [a if (a > b or a != a) else b for a, b in zip(lo, alo, strict=True)]
                 hi = [a if (a < b or a != a) else b for a, b in zip(hi, ahi, strict=True)]
-        if lo is None or hi is None:
-            tau = T
-            active = (True,) * len(T)
-        else:
-            tau = []
-            for x, a, b in zip(T, lo, hi, strict=True):
-                y = x if (x > a or x != x) else a
-                tau.append(y if (y < b or y != y) else b)
-            if self.freeze_when_saturated:
-                active = [y == x for x, y in zip(T, tau, strict=True)]
-            else:
-                active = (True,) * len(T)
-        # weights: W + h Gamma H s, rows of saturated channels held
+        freeze = self.freeze_when_saturated
+        # per channel: f_hat = sum_j W_ij H_ij (numpy's sum of a short row: sequential
+        # from 0.0), tau = sat(f_hat + Kv s + (eps_N + b_d) shape), the weights' row
+        # W_i + h Gamma_i H_i s_i (held if tau_i was clipped), the 6-DOF slots
+        tau6 = [0.0] * 6
+        s6 = [0.0] * 6
+        f6 = [0.0] * 6
         rows = []
-        for row, hrow, s, g, act in zip(Wl, Hl, S, gains, active, strict=True):
-            if act:
-                hg = h * g[3]
-                rows.append([w + hg * x * s for w, x in zip(row, hrow, strict=True)])
-            else:
+        for k, (row, hrow, s, r, c) in enumerate(zip(state.W.tolist(), Hl, S, R, chan,
+                                                     strict=True)):
+            f = 0.0
+            for w, x in zip(row, hrow, strict=True):
+                f += w * x
+            tau = f + c[3] * s + c[4] * r
+            held = False
+            if lo is not None:
+                a, b = lo[k], hi[k]
+                y = tau if (tau > a or tau != tau) else a
+                y = y if (y < b or y != y) else b
+                held = freeze and y != tau
+                tau = y
+            i = c[0]
+            tau6[i], s6[i], f6[i] = tau, s, f
+            if held:
                 rows.append(row)
+            else:
+                hg = h * c[5]
+                rows.append([w + hg * x * s for w, x in zip(row, hrow, strict=True)])
         W_new = np.array(rows)
         if self.W_max is not None:
             nrm = _frobenius(W_new)
@@ -405,12 +394,6 @@ class RbfSmc:
         if mode == "auv_6dof" and not clipped:
             filt_new[1] += h * e_z
         new = ControllerState(W=W_new, z=state.z.copy(), filt=filt_new, k=state.k + 1)
-        # outputs: channel values in their 6-DOF slots, actuators in auv_6dof
-        tau6 = [0.0] * 6
-        s6 = [0.0] * 6
-        f6 = [0.0] * 6
-        for i, x, y, z in zip(self.channels, tau, S, F, strict=True):
-            tau6[i], s6[i], f6[i] = x, y, z
         rudder = stern = rpm = 0.0
         if mode == "auv_6dof":
             if self.alloc is None:
