@@ -284,7 +284,7 @@ class RbfSmc:
         if not (math.isfinite(h) and h >= 0):
             raise ValueError(f"{self.name}.step: h must be finite and >= 0, got {h}")
         W = state.W
-        if self._fast and type(W) is np.ndarray and W.dtype == _F64 \
+        if getattr(self, "_fast", False) and type(W) is np.ndarray and W.dtype == _F64 \
                 and W.shape == self._shape_W:
             return self._step_scalar(state, meas, ref, h)
         return self._step_arrays(state, meas, ref, h)

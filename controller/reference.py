@@ -130,7 +130,7 @@ class Step:
                                                 for v in self.values) if flat else None)
 
     def evaluate(self, t: float, eta=None) -> Reference:
-        vals = self._vals
+        vals = getattr(self, "_vals", None)  # None: built before _vals existed (pickle)
         if self.rise_time == 0 and vals is not None:
             # the loop below for true steps, entry by entry on Python floats (the same
             # additions of the same jumps in the same order)

@@ -109,3 +109,15 @@ def test_allocate_scalar_and_limits():
         lo, hi = a.limits(u)
         lo2, hi2 = a.limits_scalar(u)
         assert _bits((lo, hi)) == _bits((np.array(lo2), np.array(hi2)))
+
+
+def test_object_without_fast_attributes_takes_the_array_path():
+    """A config unpickled from before the fast path (no _fast in its __dict__) still steps."""
+    import copy
+
+    ctrl = copy.copy(PRESETS["auv_6dof"])
+    object.__delattr__(ctrl, "_fast")
+    rng = np.random.default_rng(11)
+    state, meas, ref, h = _inputs(rng, ctrl)
+    assert _bits(ctrl.step(state, meas, ref, 0.0, h)) == \
+        _bits(PRESETS["auv_6dof"].step(state, meas, ref, 0.0, h))

@@ -87,3 +87,11 @@ def test_step_bit_for_bit(k):
     for t in [0.0, -0.0, 1.0, 2.5, 3.0, 10.0, -1.0] + list(rng.random(2000) * 12):
         t = float(t)
         assert _bits(st.evaluate(t)) == _bits(_step_arrays(st, t))
+
+
+def test_step_without_cached_values():
+    import copy
+
+    st = copy.copy(STEPS[0])
+    object.__delattr__(st, "_vals")
+    assert _bits(st.evaluate(12.0)) == _bits(_step_arrays(STEPS[0], 12.0))
