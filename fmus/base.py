@@ -26,6 +26,7 @@ import dataclasses
 import hashlib
 import json
 import math
+from operator import itemgetter
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement, tostring
 
@@ -128,6 +129,19 @@ def decode_like(template: Any, enc: Any) -> Any:
     return enc
 
 
+def _reader(names: list[str]):
+    """dict -> [value, ...] of ``names``, in order (what fmi2GetReal hands back).
+
+    Real values are stored as Python floats (the setters and set_outputs
+    convert), and pythonfmu reads each entry with PyFloat_AsDouble anyway.
+    """
+    if len(names) == 1:
+        (name,) = names
+        return lambda v: [v[name]]
+    get = itemgetter(*names)
+    return lambda v: list(get(v))
+
+
 # ---------------------------------------------------------------- the slave
 # pythonfmu 0.7.0's runtime turns any Python exception into fmi2Fatal and,
 # on the way (handle_py_exception -> cleanPyObject in PySlaveInstance.cpp),
@@ -192,6 +206,8 @@ class PortSlave(Fmi2Slave):
         self._real_vr = {i: p.name for i, p in enumerate(self.PORTS) if p.type == "Real"}
         self._real_settable_vr = {i: p.name for i, p in enumerate(self.PORTS)
                                   if p.type == "Real" and p.causality != "output"}
+        self._real_readers: dict[tuple, Any] = {}  # value references -> reader (get_real)
+        self._real_writers: dict[tuple, tuple[str, ...]] = {}  # -> names (set_real)
         self.initialized = False
         self.failed: str | None = None  # why initialisation failed
         self.start_time = 0.0
@@ -298,28 +314,36 @@ class PortSlave(Fmi2Slave):
 
     # get_real / set_real run once per component per step: pythonfmu's versions
     # make one isinstance check and one closure call per value (~35 us per step
-    # here, docs/speed.md). These look the name up directly; a value reference
-    # that is not a Real (or not settable) misses the dict and falls back to
-    # pythonfmu's code, which raises its own error, so the errors stay the same.
+    # here, docs/speed.md). These map the value references to names once per
+    # distinct request (an importer asks for the same list every step) and then
+    # read or write the names in one call. A value reference that is not a Real
+    # (or not settable) is never cached and goes to pythonfmu's code, which
+    # raises its own error, so the errors stay the same.
     def get_real(self, vrs):
         try:
-            v, names = self.v, self._real_vr
-            try:
-                return [float(v[names[vr]]) for vr in vrs]
-            except KeyError:
-                return Fmi2Slave.get_real(self, vrs)
+            key = tuple(vrs)
+            read = self._real_readers.get(key)
+            if read is None:
+                names = self._real_vr
+                if not all(vr in names for vr in key):
+                    return Fmi2Slave.get_real(self, vrs)
+                read = self._real_readers[key] = _reader([names[vr] for vr in key])
+            return read(self.v)
         except BaseException:
             self._park_references()
             raise
 
     def set_real(self, vrs, values):
         try:
-            v, names = self.v, self._real_settable_vr
-            try:
-                for vr, x in zip(vrs, values, strict=False):  # as pythonfmu
-                    v[names[vr]] = float(x)
-            except KeyError:
-                Fmi2Slave.set_real(self, vrs, values)
+            key = tuple(vrs)
+            names = self._real_writers.get(key)
+            if names is None:
+                settable = self._real_settable_vr
+                if not all(vr in settable for vr in key):
+                    return Fmi2Slave.set_real(self, vrs, values)
+                names = self._real_writers[key] = tuple(settable[vr] for vr in key)
+            # pythonfmu hands over Python floats; other callers may not
+            self.v.update(zip(names, map(float, values), strict=False))  # as pythonfmu
         except BaseException:
             self._park_references()
             raise
