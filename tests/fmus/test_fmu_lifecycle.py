@@ -177,3 +177,17 @@ def test_all_finite_decides_overflowing_sums_exactly():
     assert not all_finite(np.array([1.0]), np.array([[0.0, math.nan]]))
     assert not all_finite(np.array([math.inf, -math.inf]))  # the sum is NaN
     assert not all_finite(np.array([1e308, 1e308, math.inf]))
+
+
+def test_real_access_by_value_reference_lists_in_any_order(make):
+    # get_real / set_real cache one name list per distinct value-reference list
+    inst = make("RbfSmcController", mode="paper_steering")
+    vr = {n: v.valueReference for n, v in inst.vars.items()}
+    a, b = vr["eta[1]"], vr["eta[2]"]
+    inst.slave.setReal([a, b], [1.5, -2.5])
+    inst.slave.setReal([b, a], [7.0, 3.0])  # another list: its own mapping
+    assert inst.slave.getReal([a, b]) == [3.0, 7.0]
+    assert inst.slave.getReal([b, a, b]) == [7.0, 3.0, 7.0]
+    assert inst.slave.getReal([a]) == [3.0]
+    # (a value reference that is not a settable Real goes to pythonfmu's code, which
+    # raises: fmi2Fatal, whose clean-up corrupts the heap, see fmus/base.py; not run here)
