@@ -62,6 +62,7 @@ def run_metadata(scenario: Scenario, result, extra: dict | None = None) -> dict[
         "real_time_factor": ((result.t_end - sim.start) / result.wall_time
                              if result.wall_time > 0 else None),
         "fmu_log": result.log[-200:],
+        "notes": scenario.notes,
         **(extra or {}),
     }
 
@@ -172,7 +173,7 @@ def cli_run(args) -> int:
             rtf = (result.t_end - sc.simulation.start) / max(result.wall_time, 1e-12)
             print(f"{label}: {result.steps_done} steps to t = {result.t_end:.6g} s in "
                   f"{result.wall_time:.3f} s wall ({rtf:.0f}x real time) -> {out}")
-            for line in _summary(metrics):
+            for line in _summary(metrics) + sc.notes:
                 print("  " + line)
         else:
             _err(f"{label}: {result.status}: {result.message}")

@@ -249,6 +249,7 @@ class Scenario(_Strict):
 
     _source: Path | None = PrivateAttr(default=None)
     _binding: Binding | None = PrivateAttr(default=None)
+    _notes: list[str] = PrivateAttr(default_factory=list)  # what --set overrides implied
     # original positions of [[connections]] / [[events]] kept after salvage
     _orig_index: dict[str, list[int]] = PrivateAttr(default_factory=dict)
 
@@ -287,6 +288,11 @@ class Scenario(_Strict):
     @property
     def name(self) -> str:
         return self._source.stem if self._source else "scenario"
+
+    @property
+    def notes(self) -> list[str]:
+        """What the ``--set`` overrides implied beyond their values (e.g. a skipped reference)."""
+        return list(self._notes)
 
 
 # --------------------------------------------------------------------------
@@ -462,7 +468,9 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return m.group(1), m.group(2), value
 
 
-def _apply_overrides(data: dict, overrides, file: str) -> list[Problem]:
+def _apply_overrides(data: dict, overrides, file: str,
+                     notes: list[str] | None = None) -> list[Problem]:
+    """Apply ``--set`` strings to the raw scenario; what they imply goes to ``notes``."""
     problems = []
     for text in overrides:
         try:
@@ -481,6 +489,10 @@ def _apply_overrides(data: dict, overrides, file: str) -> list[Problem]:
                                                    "or use simulation.start/stop/step/algorithm"))
             continue
         if var in ("fmu", "step_multiple"):  # the component's own keys: swap an FMU
+            if (var == "fmu" and value != comps[comp].get("fmu")
+                    and data.pop("reference_result", None) is not None and notes is not None):
+                # the committed reference is the composition before the swap
+                notes.append(f"reference result not compared: --set {text} swaps an FMU")
             comps[comp][var] = value
         else:
             comps[comp].setdefault("start", {})[var] = value
@@ -566,7 +578,8 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     path = Path(path)
     file = str(path)
     data = _read_toml(path)
-    problems = _apply_overrides(data, overrides, file)
+    notes: list[str] = []
+    problems = _apply_overrides(data, overrides, file, notes)
     broken: set[str] = set()
     try:
         scenario = Scenario.model_validate(data)
@@ -576,6 +589,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     if scenario is None:
         raise ScenarioError(problems)
     scenario._source = path
+    scenario._notes = notes
     if "simulation" not in broken:
         sim_problems = scenario.simulation.problems()
         problems += [Problem(file, k, m) for k, m in sim_problems]

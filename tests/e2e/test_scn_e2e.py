@@ -306,3 +306,8 @@ def test_circle_with_the_fmu_line_alone_turns_at_fossens_turning_limit(run):
     assert np.mean(radius) == pytest.approx(21.0, abs=0.5)
     assert saturated > 0.9
     assert np.min(np.hypot(x[late] - 1.0, y[late])) > 10.0  # never reaches the circle
+    # the base's reference result is Prestero's vehicle: not compared after the swap
+    assert "reference" not in metrics(out)
+    notes = json.loads((out / "run.json").read_text())["notes"]
+    assert notes == ["reference result not compared: --set plant.fmu=RemusFossenPlant "
+                     "swaps an FMU"]
