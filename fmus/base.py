@@ -251,6 +251,23 @@ class PortSlave(Fmi2Slave):
         for n, x in zip(names, xs, strict=True):
             v[n] = float(x)
 
+    def port_names(self, *bases: str) -> tuple[str, ...]:
+        """FMI names of the ports ``bases`` in order, a vector expanded to its elements."""
+        return tuple(n for b in bases for n in self._vectors.get(b, (b,)))
+
+    def write_flat(self, names: tuple[str, ...], values: list[float]) -> None:
+        """Write Python floats, flat and in the order of ``names`` (from ``port_names``).
+
+        The per-step output path: one dict update instead of ``set_outputs``'s
+        per-port dispatch (4 us of the plant's step, docs/speed.md). The caller
+        builds ``values`` from float64 arrays by ``tolist()`` and from scalars
+        by ``float()``.
+        """
+        if len(values) != len(names):
+            raise ValueError(f"{len(values)} output values for {len(names)} ports "
+                             f"({names[0]} ... {names[-1]})")
+        self.v.update(zip(names, values, strict=False))  # lengths checked above
+
     def set_outputs(self, **values: Any) -> None:
         """Write outputs by name: vectors by their base name, scalars directly."""
         v, vectors = self.v, self._vectors

@@ -184,10 +184,17 @@ class ControllerSlave(PortSlave):
         _, out = self.ctrl.step(self.state, meas, ref, self.start_time, 0.0)
         self.write_outputs(out)
 
+    OUTPUTS = ("tau", "rudder", "stern_plane", "propeller_rpm", "s", "f_hat", "W_norm",
+               "theta_d")
+    _output_names: tuple[str, ...] | None = None  # port_names(*OUTPUTS), at first use
+
     def write_outputs(self, out) -> None:
-        self.set_outputs(tau=out.tau, rudder=out.rudder, stern_plane=out.stern_plane,
-                         propeller_rpm=out.propeller_rpm, s=out.s, f_hat=out.f_hat,
-                         W_norm=out.W_norm, theta_d=out.theta_d)
+        names = self._output_names
+        if names is None:
+            names = self._output_names = self.port_names(*self.OUTPUTS)
+        self.write_flat(names, [*out.tau.tolist(), float(out.rudder), float(out.stern_plane),
+                                float(out.propeller_rpm), *out.s.tolist(), *out.f_hat.tolist(),
+                                float(out.W_norm), float(out.theta_d)])
 
     def step(self, t: float, h: float) -> None:
         meas, ref = self.measurement()

@@ -73,6 +73,8 @@ class PlantSlave(PortSlave):
 
     DEFAULT_EXPERIMENT = (0.0, 100.0, 0.01)
 
+    _output_names: tuple[str, ...] | None = None  # port_names(*OUTPUTS), at first use
+
     def make_plant(self):
         raise NotImplementedError
 
@@ -88,11 +90,17 @@ class PlantSlave(PortSlave):
                             dtype=float)
         self.write_outputs(self.plant_inputs())
 
+    OUTPUTS = ("eta", "nu", "eta_dot", "depth", "speed", "rudder_actual",
+               "stern_plane_actual", "propeller_rpm_actual")
+
     def write_outputs(self, inputs: PlantInputs) -> None:
         y = self.plant.outputs(self.x, inputs)
-        self.set_outputs(eta=y.eta, nu=y.nu, eta_dot=y.eta_dot, depth=y.depth, speed=y.speed,
-                         rudder_actual=y.rudder_actual, stern_plane_actual=y.stern_plane_actual,
-                         propeller_rpm_actual=y.propeller_rpm_actual)
+        names = self._output_names
+        if names is None:
+            names = self._output_names = self.port_names(*self.OUTPUTS)
+        self.write_flat(names, [*y.eta.tolist(), *y.nu.tolist(), *y.eta_dot.tolist(),
+                                float(y.depth), float(y.speed), float(y.rudder_actual),
+                                float(y.stern_plane_actual), float(y.propeller_rpm_actual)])
 
     def step(self, t: float, h: float) -> None:
         inputs = self.plant_inputs()

@@ -191,3 +191,15 @@ def test_real_access_by_value_reference_lists_in_any_order(make):
     assert inst.slave.getReal([a]) == [3.0]
     # (a value reference that is not a settable Real goes to pythonfmu's code, which
     # raises: fmi2Fatal, whose clean-up corrupts the heap, see fmus/base.py; not run here)
+
+
+def test_flat_output_writer_names_ports_in_order_and_checks_the_count():
+    from fmus.models.remus_plant import RemusPlant
+
+    slave = RemusPlant(instance_name="py")
+    names = slave.port_names("eta", "depth")
+    assert names == ("eta[1]", "eta[2]", "eta[3]", "eta[4]", "eta[5]", "eta[6]", "depth")
+    slave.write_flat(names, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+    assert [slave.v[n] for n in names] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    with pytest.raises(ValueError, match="6 output values for 7 ports"):
+        slave.write_flat(names, [0.0] * 6)
