@@ -531,6 +531,16 @@ class Master:
         events = self.events
         jacobi = self.algorithm == "jacobi"
         take = np.take
+        # Jacobi, every component at every step, all real FMUs (the common case): call
+        # fmpy's bound C functions straight from here, no Python frame per FMI call
+        # and no step-multiple arithmetic (docs/speed.md); the same calls in the same order
+        direct = (jacobi and all(m == 1 for *_, m in due)
+                  and all(type(s) is FmuSlave for s, *_ in due))
+        if direct:
+            sets = [(s, s._set_real, s._c, s._vr_in, s._n_in, s._p_in, u, idx)
+                    for s, u, idx, has_in, _m in due if has_in and s._n_in]
+            steps = [(s, s._do_step, s._c, s._get_real, s._vr_out, s._n_out, s._p_out)
+                     for s, *_ in due]
         for k in range(self.n_steps):
             self.k = k
             if self._interrupted:
@@ -539,7 +549,21 @@ class Master:
             if k in events:
                 self._apply_events(k)
             try:
-                if jacobi:
+                if direct:
+                    for s, set_real, c, vr, n, p, u, idx in sets:
+                        take(Y, idx, out=u)
+                        status = set_real(c, vr, n, p)
+                        if status > 1:
+                            s._check("fmi2SetReal", status)
+                    for s, do_step, c, get_real, vr, n, p in steps:
+                        status = do_step(c, t, h, 1)
+                        if status > 1:
+                            s._check("fmi2DoStep", status)
+                        if n:
+                            status = get_real(c, vr, n, p)
+                            if status > 1:
+                                s._check("fmi2GetReal", status)
+                elif jacobi:
                     for s, u, idx, has_in, m in due:
                         if has_in and k % m == 0:
                             take(Y, idx, out=u)

@@ -81,6 +81,30 @@ def test_a_different_trajectory_is_seen_as_different(fmu_dir, fmus):
     assert not same and 0.0 < diff < 1e-12
 
 
+def test_master_direct_fmi_loop_equals_its_general_loop(fmu_dir, fmus, monkeypatch):
+    # Jacobi with unit step multiples calls fmpy's C functions directly; a subclass of
+    # FmuSlave (same calls through its methods) takes the general loop
+    from scenarios.master import FmuSlave
+
+    class Wrapped(FmuSlave):
+        pass
+
+    def no_method_call(self, t, h):
+        raise AssertionError("the direct loop calls fmi2DoStep itself")
+
+    sc = load("remus6dof_depth_heading", fmu_dir, 0.5)
+    with monkeypatch.context() as mp:
+        mp.setattr(FmuSlave, "do_step", no_method_call)
+        direct = _master(sc, fmus)
+    m, _ = master_for(sc, fmus=fmus)
+    for s in m.slaves.values():
+        s.__class__ = Wrapped
+    general = m.run()
+    assert general.status == "completed", general.message
+    assert np.array_equal(direct.data, general.data)
+    assert np.ptp(direct.data, axis=0).max() > 0
+
+
 def test_what_words_and_settings():
     what, opts = _parse_what(["growth", "stop=2", "scenarios=paper_steering"])
     assert what == {"growth"} and opts == {"stop": "2", "scenarios": "paper_steering"}
