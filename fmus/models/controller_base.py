@@ -171,10 +171,19 @@ class ControllerSlave(PortSlave):
                 out.append(x)
         return None if preset is None and np.all(np.isinf(out)) else np.array(out)
 
+    _input_names: tuple[str, ...] | None = None  # the six input vectors' names, at first use
+
     def measurement(self) -> tuple[Measurement, Reference]:
-        meas = Measurement(eta=self.vec("eta"), eta_dot=self.vec("eta_dot"), nu=self.vec("nu"))
-        ref = Reference(eta_d=self.vec("eta_d"), eta_d_dot=self.vec("eta_d_dot"),
-                        eta_d_ddot=self.vec("eta_d_ddot"), u_d=self.v["u_d"])
+        # one array for the six input vectors (a per-step path), handed out as views:
+        # a fresh array each step, and the library does not keep or modify its inputs
+        names = self._input_names
+        if names is None:
+            names = self._input_names = self.port_names(
+                "eta", "eta_dot", "nu", "eta_d", "eta_d_dot", "eta_d_ddot")
+        a = np.fromiter(map(self.v.__getitem__, names), float, 36)
+        meas = Measurement(eta=a[0:6], eta_dot=a[6:12], nu=a[12:18])
+        ref = Reference(eta_d=a[18:24], eta_d_dot=a[24:30], eta_d_ddot=a[30:36],
+                        u_d=self.v["u_d"])
         return meas, ref
 
     def setup(self) -> None:
