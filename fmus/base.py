@@ -206,6 +206,7 @@ class PortSlave(Fmi2Slave):
         self._real_vr = {i: p.name for i, p in enumerate(self.PORTS) if p.type == "Real"}
         self._real_settable_vr = {i: p.name for i, p in enumerate(self.PORTS)
                                   if p.type == "Real" and p.causality != "output"}
+        self._flat_name_cache: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._real_readers: dict[tuple, Any] = {}  # value references -> reader (get_real)
         self._real_writers: dict[tuple, tuple[str, ...]] = {}  # -> names (set_real)
         self.initialized = False
@@ -232,7 +233,11 @@ class PortSlave(Fmi2Slave):
     # ------------------------------------------------------------ access helpers
     def vec(self, base: str) -> np.ndarray:
         """The vector port ``base[1..n]`` as a float array (a copy)."""
-        names = self._vectors[base]
+        return self.read_ports((base,))
+
+    def read_ports(self, bases: tuple[str, ...]) -> np.ndarray:
+        """The ports ``bases`` (vectors expanded to their elements), flat, as one float array."""
+        names = self._flat_names(bases)
         # fromiter: no intermediate list (a per-step hot path, docs/speed.md)
         return np.fromiter(map(self.v.__getitem__, names), float, len(names))
 
@@ -251,18 +256,23 @@ class PortSlave(Fmi2Slave):
         for n, x in zip(names, xs, strict=True):
             v[n] = float(x)
 
-    def port_names(self, *bases: str) -> tuple[str, ...]:
-        """FMI names of the ports ``bases`` in order, a vector expanded to its elements."""
-        return tuple(n for b in bases for n in self._vectors.get(b, (b,)))
+    def _flat_names(self, bases: tuple[str, ...]) -> tuple[str, ...]:
+        """FMI names of the ports ``bases`` in order, a vector expanded (cached per tuple)."""
+        names = self._flat_name_cache.get(bases)
+        if names is None:
+            names = tuple(n for b in bases for n in self._vectors.get(b, (b,)))
+            self._flat_name_cache[bases] = names
+        return names
 
-    def write_flat(self, names: tuple[str, ...], values: list[float]) -> None:
-        """Write Python floats, flat and in the order of ``names`` (from ``port_names``).
+    def write_ports(self, bases: tuple[str, ...], values: list[float]) -> None:
+        """Write Python floats to the ports ``bases`` (vectors expanded), flat and in order.
 
         The per-step output path: one dict update instead of ``set_outputs``'s
         per-port dispatch (4 us of the plant's step, docs/speed.md). The caller
         builds ``values`` from float64 arrays by ``tolist()`` and from scalars
         by ``float()``.
         """
+        names = self._flat_names(bases)
         if len(values) != len(names):
             raise ValueError(f"{len(values)} output values for {len(names)} ports "
                              f"({names[0]} ... {names[-1]})")

@@ -171,16 +171,12 @@ class ControllerSlave(PortSlave):
                 out.append(x)
         return None if preset is None and np.all(np.isinf(out)) else np.array(out)
 
-    _input_names: tuple[str, ...] | None = None  # the six input vectors' names, at first use
+    INPUTS = ("eta", "eta_dot", "nu", "eta_d", "eta_d_dot", "eta_d_ddot")
 
     def measurement(self) -> tuple[Measurement, Reference]:
         # one array for the six input vectors (a per-step path), handed out as views:
         # a fresh array each step, and the library does not keep or modify its inputs
-        names = self._input_names
-        if names is None:
-            names = self._input_names = self.port_names(
-                "eta", "eta_dot", "nu", "eta_d", "eta_d_dot", "eta_d_ddot")
-        a = np.fromiter(map(self.v.__getitem__, names), float, 36)
+        a = self.read_ports(self.INPUTS)
         meas = Measurement(eta=a[0:6], eta_dot=a[6:12], nu=a[12:18])
         ref = Reference(eta_d=a[18:24], eta_d_dot=a[24:30], eta_d_ddot=a[30:36],
                         u_d=self.v["u_d"])
@@ -195,15 +191,12 @@ class ControllerSlave(PortSlave):
 
     OUTPUTS = ("tau", "rudder", "stern_plane", "propeller_rpm", "s", "f_hat", "W_norm",
                "theta_d")
-    _output_names: tuple[str, ...] | None = None  # port_names(*OUTPUTS), at first use
 
     def write_outputs(self, out) -> None:
-        names = self._output_names
-        if names is None:
-            names = self._output_names = self.port_names(*self.OUTPUTS)
-        self.write_flat(names, [*out.tau.tolist(), float(out.rudder), float(out.stern_plane),
-                                float(out.propeller_rpm), *out.s.tolist(), *out.f_hat.tolist(),
-                                float(out.W_norm), float(out.theta_d)])
+        self.write_ports(self.OUTPUTS, [
+            *out.tau.tolist(), float(out.rudder), float(out.stern_plane),
+            float(out.propeller_rpm), *out.s.tolist(), *out.f_hat.tolist(), float(out.W_norm),
+            float(out.theta_d)])
 
     def step(self, t: float, h: float) -> None:
         meas, ref = self.measurement()

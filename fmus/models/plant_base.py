@@ -73,8 +73,6 @@ class PlantSlave(PortSlave):
 
     DEFAULT_EXPERIMENT = (0.0, 100.0, 0.01)
 
-    _output_names: tuple[str, ...] | None = None  # port_names(*OUTPUTS), at first use
-
     def make_plant(self):
         raise NotImplementedError
 
@@ -95,12 +93,10 @@ class PlantSlave(PortSlave):
 
     def write_outputs(self, inputs: PlantInputs) -> None:
         y = self.plant.outputs(self.x, inputs)
-        names = self._output_names
-        if names is None:
-            names = self._output_names = self.port_names(*self.OUTPUTS)
-        self.write_flat(names, [*y.eta.tolist(), *y.nu.tolist(), *y.eta_dot.tolist(),
-                                float(y.depth), float(y.speed), float(y.rudder_actual),
-                                float(y.stern_plane_actual), float(y.propeller_rpm_actual)])
+        self.write_ports(self.OUTPUTS, [
+            *y.eta.tolist(), *y.nu.tolist(), *y.eta_dot.tolist(), float(y.depth),
+            float(y.speed), float(y.rudder_actual), float(y.stern_plane_actual),
+            float(y.propeller_rpm_actual)])
 
     def step(self, t: float, h: float) -> None:
         inputs = self.plant_inputs()

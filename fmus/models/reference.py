@@ -35,8 +35,10 @@ def _step_ports() -> tuple[Port, ...]:
     return tuple(ports)
 
 
+OUTPUTS = ("eta_d", "eta_d_dot", "eta_d_ddot", "u_d")
+
+
 class Reference(PortSlave):
-    _output_names: tuple[str, ...] | None = None  # port_names of the outputs, at first use
     MODEL_DESCRIPTION = ("Reference generator: circle, constant, step, helix, waypoints and "
                          "line-of-sight guidance, with analytic first and second derivatives")
     DOC_EQUATIONS = """
@@ -164,12 +166,8 @@ switching within accept_radius): psi_d from line-of-sight guidance on the measur
             raise Diverged(f"reference became non-finite at t = {t!r}")
         if self.ref_state is not None:
             self.ref_state = state
-        names = self._output_names
-        if names is None:
-            names = self._output_names = self.port_names("eta_d", "eta_d_dot", "eta_d_ddot",
-                                                         "u_d")
-        self.write_flat(names, [*ref.eta_d.tolist(), *ref.eta_d_dot.tolist(),
-                                *ref.eta_d_ddot.tolist(), float(ref.u_d)])
+        self.write_ports(OUTPUTS, [*ref.eta_d.tolist(), *ref.eta_d_dot.tolist(),
+                                   *ref.eta_d_ddot.tolist(), float(ref.u_d)])
 
     def step(self, t: float, h: float) -> None:
         self.write(grid_time(t + h))

@@ -193,13 +193,12 @@ def test_real_access_by_value_reference_lists_in_any_order(make):
     # raises: fmi2Fatal, whose clean-up corrupts the heap, see fmus/base.py; not run here)
 
 
-def test_flat_output_writer_names_ports_in_order_and_checks_the_count():
+def test_flat_port_access_in_order_and_checks_the_count():
     from fmus.models.remus_plant import RemusPlant
 
     slave = RemusPlant(instance_name="py")
-    names = slave.port_names("eta", "depth")
-    assert names == ("eta[1]", "eta[2]", "eta[3]", "eta[4]", "eta[5]", "eta[6]", "depth")
-    slave.write_flat(names, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
-    assert [slave.v[n] for n in names] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    slave.write_ports(("eta", "depth"), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+    assert slave.read_ports(("depth", "eta")).tolist() == [7.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert slave.vec("eta").tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     with pytest.raises(ValueError, match="6 output values for 7 ports"):
-        slave.write_flat(names, [0.0] * 6)
+        slave.write_ports(("eta", "depth"), [0.0] * 6)
