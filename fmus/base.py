@@ -18,6 +18,11 @@ variable and value, NaN inputs (the step is refused: fmi2Discard with a
 message), divergence (fmi2Discard with a message), FMU state get/set and
 serialisation (JSON, so numpy arrays and generators are encoded), and the
 modelDescription.xml (``to_xml``, called by the builder).
+
+Port access for slaves: ``vec(base)`` / ``read_ports(bases)`` read vector
+ports (and scalars) as one float array; ``write_ports(bases, floats)`` writes
+a flat list in one update (the per-step path); ``set_outputs(**by_name)`` is
+the convenient form for set-up and rarely stepped slaves.
 """
 
 from __future__ import annotations
@@ -132,7 +137,7 @@ def decode_like(template: Any, enc: Any) -> Any:
 def _reader(names: list[str]):
     """dict -> [value, ...] of ``names``, in order (what fmi2GetReal hands back).
 
-    Real values are stored as Python floats (the setters and set_outputs
+    Real values are stored as Python floats (the setters, write_ports and set_outputs
     convert), and pythonfmu reads each entry with PyFloat_AsDouble anyway.
     """
     if len(names) == 1:
