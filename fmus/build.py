@@ -23,6 +23,7 @@ import hashlib
 import html
 import importlib
 import re
+import struct
 import sys
 import tempfile
 import time
@@ -92,8 +93,60 @@ def _bundle_files(spec: ModelSpec, src_root: Path) -> dict[str, bytes]:
     return files
 
 
-def source_hash(spec: ModelSpec, files: dict[str, bytes]) -> str:
-    h = hashlib.sha256(f"{spec.name}\0pythonfmu {pythonfmu.__version__}\0".encode())
+# pythonfmu 0.7.0's Linux runtime has a use after free at process exit (valgrind,
+# docs/interop.md): the C++ static destructor of its global shared_ptr<PyState>
+# runs first (from exit()'s handlers) and frees the control block; then the
+# library's destructor function finalizePythonInterpreter() resets the same,
+# already destroyed, shared_ptr and decrements the use count inside the freed
+# block, at the offset where glibc keeps a free chunk's list link. A later
+# free() then aborts: "corrupted double-linked list". The function has nothing
+# left to do at that point (the static destructor has already destroyed the
+# PyState, which is what finalizes an interpreter the runtime started), and
+# at dlclose the two run in the other order, so the function is made to return
+# at once. Its first instructions, checked before patching: endbr64; push %rbp.
+EXIT_PATCH = "finalizePythonInterpreter returns at once (exit use-after-free, v1)"
+_EXIT_SYMBOL = b"finalizePythonInterpreter"
+_EXIT_PROLOGUE = bytes.fromhex("f30f1efa55")  # endbr64; push %rbp
+_RET = 0xC3
+
+
+def _elf_symbol_offset(elf: bytes, symbol: bytes) -> int | None:
+    """File offset of a function in an x86-64 ELF shared library, from its .symtab."""
+    if elf[:4] != b"\x7fELF" or elf[4] != 2 or elf[5] != 1:  # 64-bit, little endian
+        return None
+    (shoff,) = struct.unpack_from("<Q", elf, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", elf, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", elf, shoff + i * shentsize)
+                for i in range(shnum)]
+    for _name, sh_type, _f, _a, sym_off, sym_size, link, _i, _al, entsize in sections:
+        if sh_type != 2:  # SHT_SYMTAB
+            continue
+        str_off = sections[link][4]
+        for off in range(sym_off, sym_off + sym_size, entsize or 24):
+            name, _info, _other, shndx, value, _size = struct.unpack_from("<IBBHQQ", elf, off)
+            end = elf.index(b"\0", str_off + name)
+            if elf[str_off + name:end] == symbol and 0 < shndx < shnum:
+                sec = sections[shndx]
+                return value - sec[3] + sec[4]
+    return None
+
+
+def patch_exit_use_after_free(elf: bytes) -> bytes:
+    """pythonfmu's Linux runtime with finalizePythonInterpreter returning at once."""
+    at = _elf_symbol_offset(elf, _EXIT_SYMBOL)
+    if at is None or elf[at:at + len(_EXIT_PROLOGUE)] != _EXIT_PROLOGUE:
+        raise BuildError(
+            f"pythonfmu {pythonfmu.__version__}: {_EXIT_SYMBOL.decode()} not found with the "
+            "expected first instructions in its Linux runtime; the exit patch of fmus/build.py "
+            "(see docs/interop.md) was written for pythonfmu 0.7.0 and must be looked at again")
+    out = bytearray(elf)
+    out[at + 4] = _RET  # after endbr64 (a valid branch target stays valid)
+    return bytes(out)
+
+
+def source_hash(spec: ModelSpec, files: dict[str, bytes], patched: bool = True) -> str:
+    runtime = f"pythonfmu {pythonfmu.__version__}" + (f" + {EXIT_PATCH}" if patched else "")
+    h = hashlib.sha256(f"{spec.name}\0{runtime}\0".encode())
     for rel in sorted(files):
         h.update(rel.encode() + b"\0" + hashlib.sha256(files[rel]).digest())
     return h.hexdigest()[:12]
@@ -195,8 +248,13 @@ feedthrough); the initial outputs are available after fmi2ExitInitializationMode
 
 
 # ------------------------------------------------------------------ build
-def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT) -> Path:
-    """Build one FMU into ``out_dir/<model>.fmu`` from the sources under ``src_root``."""
+def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT,
+              patch_runtime: bool = True) -> Path:
+    """Build one FMU into ``out_dir/<model>.fmu`` from the sources under ``src_root``.
+
+    ``patch_runtime=False`` ships pythonfmu's Linux runtime unpatched (for the
+    test that shows the exit use-after-free the patch removes).
+    """
     if model not in MODELS:
         raise BuildError(f"unknown FMU {model!r}; known: {', '.join(MODELS)}")
     spec = MODELS[model]
@@ -204,7 +262,7 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT) -> P
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     originals = _bundle_files(spec, src_root)
-    digest = source_hash(spec, originals)
+    digest = source_hash(spec, originals, patched=patch_runtime)
     bundle = f"remus_{spec.name.lower()}_{digest}"
     slave_module = f"{spec.name}_{digest}"
 
@@ -223,7 +281,10 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT) -> P
     bins = PYTHONFMU_DIR / "resources" / "binaries"
     for f in sorted(bins.rglob("*")):
         if f.suffix in (".so", ".dll", ".dylib"):
-            files[f"binaries/{f.parent.name}/{spec.name}{f.suffix}"] = f.read_bytes()
+            data = f.read_bytes()
+            if f.suffix == ".so" and patch_runtime:
+                data = patch_exit_use_after_free(data)
+            files[f"binaries/{f.parent.name}/{spec.name}{f.suffix}"] = data
 
     with tempfile.TemporaryDirectory(prefix="remus_build_") as tmp:
         staged = Path(tmp)

@@ -95,27 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `remus-cosim info X | head`
         sys.stderr.close()
         return 0
-    if argv is None and "fmpy.fmi2" in sys.modules:
-        _exit_now(status)
     return status
-
-
-def _exit_now(status: int) -> None:
-    """End the process without interpreter finalisation, once all is written.
-
-    With pythonfmu FMUs loaded, the interpreter's clean-up at exit aborted
-    with glibc's "corrupted double-linked list" in about 1 of 3 runs of the
-    pyenv-shimmed command (never inside pytest or under gdb); the interop
-    tests trace the same crash to scipy's _uarray extension (imported by the
-    paper-mode FMUs) corrupting the heap in Py_FinalizeEx. Every
-    file is closed by now, so the exit skips the finalisers. Only for the
-    real command line (``argv is None``); in-process callers return normally.
-    """
-    import os
-
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(status)
 
 
 if __name__ == "__main__":

@@ -35,20 +35,11 @@ SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_div
              # four FMUs, the current a seeded Gauss-Markov process (state across steps)
              "remus6dof_depth_heading_gauss_markov": 10.0}
 
-_EXIT = ("rare heap corruption at exit (glibc 'corrupted double-linked list', SIGABRT/SIGSEGV), "
-         "after the results are complete, with the paper-mode FMUs only. The FMUs no longer "
-         "import scipy (its _uarray extension crashed Py_FinalizeEx every few runs, see "
-         "docs/interop.md); what remains was seen about once in 10 pytest runs and never in 100 "
-         "runs outside pytest, so its cause is still open (pythonfmu 0.7.0's clean-up is the "
-         "suspect, its issue #228 family). The results are checked by the other tests.")
-# (scenario, check) -> (why it fails, strict). Not strict: the crash is random from run to
-# run; strict entries turn an unexpected pass into a failure so a fixed cause is noticed.
-KNOWN = {
-    ("paper_steering", "ecos-exit"): (_EXIT, False),
-    ("paper_diving", "ecos-exit"): (_EXIT, False),
-    ("paper_steering", "python-exit"): (_EXIT, False),
-    ("paper_diving", "python-exit"): (_EXIT, False),
-}
+# (scenario, check) -> (why it fails, strict). Strict entries turn an unexpected pass into
+# a failure, so a fixed cause is noticed. Empty: the crashes at exit these tests once
+# carried (scipy inside the FMUs; pythonfmu's exit use-after-free) are fixed at their
+# cause (docs/interop.md), and every host must now exit cleanly.
+KNOWN: dict[tuple[str, str], tuple[str, bool]] = {}
 
 
 def _known(request, scenario: str, check: str) -> None:
