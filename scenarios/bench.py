@@ -59,6 +59,7 @@ HERE = Path(__file__).resolve().parent
 BENCH_SCENARIOS = ("paper_steering", "remus6dof_depth_heading")
 BENCH_STOP = 100.0  # s, at the scenario's step (0.01 s)
 GROWTH_STOPS = (25.0, 50.0, 100.0)
+REPEATS = 3  # timed runs per figure, the best (least CPU) kept: single runs are noisy here
 WHAT = ("compare", "libcosim", "overhead", "growth", "memory", "profile")
 DEFAULT_WHAT = ("compare", "libcosim", "overhead", "growth", "memory")
 _KEEP: list = []  # libcosim executions are never destroyed (see time_libcosim)
@@ -730,8 +731,9 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
     figs: dict[str, Any] = {"scenario": name, "stop": stop, "steps": n, "components": n_comp}
     out(f"\n== {name}: {stop:g} s at {sc.simulation.step:g} s ({n} steps), {n_comp} components")
     if "compare" in what:
-        a = time_monolithic(sc, fmus)
-        b = time_master(sc, fmus)
+        # best of REPEATS (by CPU time) for (a) and (b): single runs move by 5-20 % here
+        a = min((time_monolithic(sc, fmus) for _ in range(REPEATS)), key=lambda t: t.cpu)
+        b = min((time_master(sc, fmus) for _ in range(REPEATS)), key=lambda t: t.cpu)
         same, diff = same_trajectories(a.result, b.result)
         c = None
         if "libcosim" in what:
@@ -739,6 +741,7 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
                 c = time_libcosim(sc, work, compare=b.result)
             except Exception as e:  # an optional host: report it, keep the other figures
                 out(f"  (c) libcosim: not run ({type(e).__name__}: {e})")
+        out(f"  (a) and (b): the best of {REPEATS} runs by CPU time; (c): one run")
         out(f"  {'':18s} {'loop wall':>10s} {'loop CPU':>10s} {'per sim s':>12s} "
             f"{'RT factor':>9s} {'/ (a)':>6s}")
         for t in (a, b, c):
@@ -784,8 +787,11 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
         rows = []
         for s in stops:
             sc_s = load(name, fmu_dir, s)
-            rows.append((s, time_monolithic(sc_s, fmus), time_master(sc_s, fmus)))
-        out("  growth with simulated time (loop CPU s; wall in brackets):")
+            ta = min((time_monolithic(sc_s, fmus) for _ in range(REPEATS)),
+                     key=lambda t: t.cpu)
+            tb = min((time_master(sc_s, fmus) for _ in range(REPEATS)), key=lambda t: t.cpu)
+            rows.append((s, ta, tb))
+        out(f"  growth with simulated time (loop CPU s, best of {REPEATS}; wall in brackets):")
         for s, ta, tb in rows:
             out(f"    {s:7g} s: (a) {ta.cpu:7.3f} [{ta.wall:7.3f}]   (b) {tb.cpu:7.3f} "
                 f"[{tb.wall:7.3f}]")
