@@ -47,7 +47,6 @@ from .ports import UNITS, Port, base_name, check_table
 _VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-_F64 = np.dtype(np.float64)
 
 
 def grid_time(t: float) -> float:
@@ -285,16 +284,11 @@ class PortSlave(Fmi2Slave):
 
     def set_outputs(self, **values: Any) -> None:
         """Write outputs by name: vectors by their base name, scalars directly."""
-        v, vectors = self.v, self._vectors
         for k, x in values.items():
-            names = vectors.get(k)
-            if names is None:
-                v[k] = float(x)
-            elif (type(x) is np.ndarray and x.dtype is _F64 and x.ndim == 1
-                  and len(x) == len(names)):
-                v.update(zip(names, x.tolist(), strict=False))  # lengths checked above
-            else:
+            if k in self._vectors:
                 self.set_vec(k, x)
+            else:
+                self.v[k] = float(x)
 
     # ------------------------------------------------------------ hooks to override
     def setup(self) -> None:
