@@ -164,8 +164,8 @@ class ComputedTorque:
         object.__setattr__(self, "tau_max", per_channel("tau_max", self.tau_max, n,
                                                         positive=True, allow_none=True))
         if self.model is None:
-            from plant.paper_models import DivingModel, SteeringModel
-            from plant.params import load_parameter_set
+            from remus_cosim.plant.paper_models import DivingModel, SteeringModel
+            from remus_cosim.plant.params import load_parameter_set
 
             p = self.params if self.params is not None else load_parameter_set()
             if self.mode == "paper_diving":

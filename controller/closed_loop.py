@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant.interface import PlantInputs
+from remus_cosim.plant.interface import PlantInputs
 
 from .api import Measurement
 

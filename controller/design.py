@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from plant.remus6dof import rhs
+from remus_cosim.plant.remus6dof import rhs
 
 
 def _state(p, u: float, z: np.ndarray):

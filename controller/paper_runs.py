@@ -1,6 +1,6 @@
 """The paper's two experiments as plain-numpy closed loops; prints the docs/controller.md figures.
 
-    python -m controller.paper_runs [--t-steer 100] [--h 0.01] [--delay 1] [--six-dof]
+    python -m remus_cosim.controller.paper_runs [--t-steer 100] [--h 0.01] [--delay 1] [--six-dof]
 
 Steering (paper Sec. 5.1): eta0 = [x, y] = [1, 0], nu0 = [u, v] = [0.05, 0.05],
 circle x_d = 10 cos(0.2 t) + 1, y_d = 10 sin(0.2 t); figure: RMS position error
@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from plant.paper_models import PaperDivingPlant, PaperSteeringPlant
+from remus_cosim.plant.paper_models import PaperDivingPlant, PaperSteeringPlant
 
 from .allocation import AllocationParams
 from .baselines import ComputedTorque, Pid, boundary_layer_smc, pd
@@ -50,8 +50,8 @@ def diving_run(controller, t_end=10.0, h=0.01, delay=1):
 
 def six_dof_runs(h=0.01):
     """auv_6dof on Prestero's 6-DOF plant: a depth/heading step and an LOS circle."""
-    from plant.params import load_parameter_set
-    from plant.remus6dof import Remus6DOFPlant
+    from remus_cosim.plant.params import load_parameter_set
+    from remus_cosim.plant.remus6dof import Remus6DOFPlant
 
     p = load_parameter_set()
     alloc = AllocationParams.from_params(p)

@@ -9,7 +9,7 @@ may be given as lists under their base name. The child steps ``n`` times
 with step ``h`` from t = 0 and writes the requested outputs after the last
 step. Used by tests/interop/test_fmu_*.py and as a command line::
 
-    python -m fmus.interop HOST FMU SPEC.json OUT.json   # HOST: libcosim | ecos
+    python -m remus_cosim.fmus.interop HOST FMU SPEC.json OUT.json   # HOST: libcosim | ecos
 """
 
 from __future__ import annotations
@@ -100,7 +100,7 @@ def run_in_subprocess(host: str, fmu: str | Path, start: dict[str, Any], n: int,
     spec = workdir / f"{host}_spec.json"
     out = workdir / f"{host}_out.json"
     spec.write_text(json.dumps({"start": start, "n": n, "h": h, "outputs": outputs}))
-    r = subprocess.run([sys.executable, "-m", "fmus.interop", host, str(fmu), str(spec),
+    r = subprocess.run([sys.executable, "-m", "remus_cosim.fmus.interop", host, str(fmu), str(spec),
                         str(out)], capture_output=True, text=True, timeout=TIMEOUT,
                        env=dict(os.environ))
     if not out.exists():

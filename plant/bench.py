@@ -1,4 +1,4 @@
-"""Benchmark: microseconds per RK4 step of the plants (``python -m plant.bench``).
+"""Benchmark: microseconds per RK4 step of the plants (``python -m remus_cosim.plant.bench``).
 
 Target for the 6-DOF model: <= 40 us per RK4 step (one substep) on the
 project's 2-core machine. Prints numbers; it asserts nothing.
@@ -37,7 +37,7 @@ def _per_step_us(step, x, n: int, repeats: int) -> tuple[float, float]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m plant.bench", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m remus_cosim.plant.bench", description=__doc__)
     ap.add_argument("--steps", type=int, default=20000, help="steps per timing run")
     ap.add_argument("--repeats", type=int, default=5, help="timing runs (best is reported)")
     ap.add_argument("--params", default="prestero2001", help="parameter set name or path")

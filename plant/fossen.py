@@ -751,7 +751,7 @@ def rotation_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------
-# Benchmark: python -m plant.fossen
+# Benchmark: python -m remus_cosim.plant.fossen
 
 
 def bench(n_steps: int = 500, repeats: int = 7, h: float = 0.05, substeps: int = 1,

@@ -5,7 +5,7 @@ and w (to excite every mode, so the run exercises the dynamics rather than
 sitting still), and integrates open loop with RK4 at 0.01 s for
 ``duration`` seconds: as long as the unstable vehicle stays near the
 equilibrium. Results are committed as ``scenarios/reference/plant_*.csv``
-(``python -m plant.reference_runs --write``) and regression-tested.
+(``python -m remus_cosim.plant.reference_runs --write``) and regression-tested.
 
 Cases (B = W, neutral buoyancy, 1500 rpm, for both parameter sets):
 
@@ -104,7 +104,8 @@ def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m plant.reference_runs", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m remus_cosim.plant.reference_runs",
+                                 description=__doc__)
     ap.add_argument("--write", action="store_true", help="write the CSVs (else only print)")
     ap.add_argument("--dir", type=Path, default=DEFAULT_DIR)
     args = ap.parse_args(argv)

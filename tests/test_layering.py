@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FORBIDDEN = {"pythonfmu", "fmpy", "fmus", "scenarios"}
+FORBIDDEN = {"pythonfmu", "fmpy", "remus_cosim.fmus", "remus_cosim.scenarios", "remus_cosim.runner",
+             "remus_cosim.analysis"}
 
 
 @pytest.mark.parametrize("package", ["plant", "controller"])
@@ -22,6 +23,6 @@ def test_pure_packages_import_no_fmi(package):
             else:
                 continue
             offenders += [f"{path.relative_to(ROOT)}: {n}" for n in names
-                          if n.split(".")[0] in FORBIDDEN]
+                          if {n.split(".")[0], ".".join(n.split(".")[:2])} & FORBIDDEN]
     assert offenders == []
     assert list((ROOT / package).rglob("*.py")), f"{package}/ has no Python files"

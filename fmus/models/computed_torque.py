@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.baselines import ComputedTorque
-from plant.params import DEFAULT_SET, available_sets, load_parameter_set
+from remus_cosim.controller.baselines import ComputedTorque
+from remus_cosim.plant.params import DEFAULT_SET, available_sets, load_parameter_set
 
 from ..ports import ETA_LABELS, TAU_LABELS, TAU_UNITS, Port, vector
 from .controller_base import CONTROLLER_IO, ControllerSlave, per_dof

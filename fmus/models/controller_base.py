@@ -20,9 +20,9 @@ from dataclasses import fields
 
 import numpy as np
 
-from controller.allocation import AllocationParams
-from controller.api import MODE_CHANNELS, Measurement, Reference
-from controller.guidance import DepthToPitch
+from remus_cosim.controller.allocation import AllocationParams
+from remus_cosim.controller.api import MODE_CHANNELS, Measurement, Reference
+from remus_cosim.controller.guidance import DepthToPitch
 
 from ..base import Diverged, ParameterProblem, PortSlave, all_finite
 from ..ports import (

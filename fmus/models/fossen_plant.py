@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from plant.fossen import FossenRemus100Params, FossenRemus100Plant
+from remus_cosim.plant.fossen import FossenRemus100Params, FossenRemus100Plant
 
 from ..ports import Port, fmi_unit
 from .plant_base import PLANT_COMMON_PARAMETERS, PLANT_IO, PlantSlave

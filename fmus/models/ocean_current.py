@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from plant.current import ConstantCurrent, GaussMarkovCurrent, ScheduledCurrent
+from remus_cosim.plant.current import ConstantCurrent, GaussMarkovCurrent, ScheduledCurrent
 
 from ..base import PortSlave, grid_time
 from ..ports import NED_LABELS, Port, vector

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.baselines import PID_PRESETS, Pid
+from remus_cosim.controller.baselines import PID_PRESETS, Pid
 
 from ..ports import ETA_LABELS, Port, vector
 from .controller_base import (

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from plant.interface import PlantInputs
+from remus_cosim.plant.interface import PlantInputs
 
 from ..base import Diverged, PortSlave, all_finite
 from ..ports import (

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.rbf import RBF_INPUTS, paper_centres
-from controller.rbf_smc import LEAKAGES, PRESETS, ROBUST_TERMS, RbfSmc
+from remus_cosim.controller.rbf import RBF_INPUTS, paper_centres
+from remus_cosim.controller.rbf_smc import LEAKAGES, PRESETS, ROBUST_TERMS, RbfSmc
 
 from ..base import ParameterProblem
 from ..ports import ETA_LABELS, Port, vector

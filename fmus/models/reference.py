@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from controller.guidance import CircleLos, LineLos, WaypointLos
-from controller.reference import TRAJECTORIES, make_reference
+from remus_cosim.controller.guidance import CircleLos, LineLos, WaypointLos
+from remus_cosim.controller.reference import TRAJECTORIES, make_reference
 
 from ..base import Diverged, ParameterProblem, PortSlave, all_finite, grid_time
 from ..ports import ETA_DDOT_UNITS, ETA_DOT_UNITS, ETA_LABELS, ETA_UNITS, Port, vector

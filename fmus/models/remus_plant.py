@@ -9,7 +9,7 @@ value of the default set, prestero2001) takes the value of the chosen
 
 from __future__ import annotations
 
-from plant.params import COEFFICIENTS, DEFAULT_SET, available_sets, load_parameter_set
+from remus_cosim.plant.params import COEFFICIENTS, DEFAULT_SET, available_sets, load_parameter_set
 
 from ..base import ParameterProblem
 from ..ports import Port, fmi_unit
@@ -74,13 +74,13 @@ step, inputs held over the step. See plant/ docstrings for the full equations.</
         model, n = self.v["model"], self.v["substeps"]
         params = self.params()
         if model == "paper_diving":
-            from plant.paper_models import PaperDivingPlant
+            from remus_cosim.plant.paper_models import PaperDivingPlant
             return PaperDivingPlant(params, u_nominal=self.v["u_nominal"], substeps=n)
         if model == "paper_steering":
-            from plant.paper_models import PaperSteeringPlant
+            from remus_cosim.plant.paper_models import PaperSteeringPlant
             return PaperSteeringPlant(params, substeps=n)
         try:
-            from plant.remus6dof import Remus6DOFPlant
+            from remus_cosim.plant.remus6dof import Remus6DOFPlant
         except ImportError as exc:
             raise ParameterProblem(f"parameter model = {model!r}: the 6-DOF plant is not "
                                    f"available in this build ({exc})") from None

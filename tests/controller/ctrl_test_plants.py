@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.rbf import RbfLayer
-from plant.integrators import rk4_step
-from plant.interface import PlantInputs, PlantOutputs
+from remus_cosim.controller.rbf import RbfLayer
+from remus_cosim.plant.integrators import rk4_step
+from remus_cosim.plant.interface import PlantInputs, PlantOutputs
 
 
 class _OneDof:

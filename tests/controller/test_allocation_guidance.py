@@ -3,10 +3,16 @@
 import numpy as np
 import pytest
 
-from controller.allocation import AllocationParams, allocate
-from controller.guidance import CircleLos, DepthToPitch, LineLos, WaypointLos, WaypointState
-from plant.params import load_parameter_set
-from plant.remus6dof import tau_actuators
+from remus_cosim.controller.allocation import AllocationParams, allocate
+from remus_cosim.controller.guidance import (
+    CircleLos,
+    DepthToPitch,
+    LineLos,
+    WaypointLos,
+    WaypointState,
+)
+from remus_cosim.plant.params import load_parameter_set
+from remus_cosim.plant.remus6dof import tau_actuators
 
 P = load_parameter_set()
 A = AllocationParams.from_params(P)

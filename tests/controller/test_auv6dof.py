@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from controller.allocation import AllocationParams
-from controller.api import ControllerOutputs, ControllerState, Measurement, Reference
-from controller.baselines import CONTROLLERS, make_controller
-from controller.closed_loop import simulate
-from controller.rbf_smc import AUV_6DOF
-from controller.reference import Constant
-from plant.params import load_parameter_set
-from plant.remus6dof import Remus6DOFPlant
+from remus_cosim.controller.allocation import AllocationParams
+from remus_cosim.controller.api import ControllerOutputs, ControllerState, Measurement, Reference
+from remus_cosim.controller.baselines import CONTROLLERS, make_controller
+from remus_cosim.controller.closed_loop import simulate
+from remus_cosim.controller.rbf_smc import AUV_6DOF
+from remus_cosim.controller.reference import Constant
+from remus_cosim.plant.params import load_parameter_set
+from remus_cosim.plant.remus6dof import Remus6DOFPlant
 
 P = load_parameter_set()
 ALLOC = AllocationParams.from_params(P)
@@ -88,8 +88,8 @@ def test_every_controller_has_the_same_interface(kind, mode):
 
 
 def test_los_circle_on_prestero_6dof():
-    from controller.guidance import CircleLos
-    from controller.reference import LosCircle
+    from remus_cosim.controller.guidance import CircleLos
+    from remus_cosim.controller.reference import LosCircle
 
     R = 10.0
     ref = LosCircle(los=CircleLos(centre=(R, 0.0), radius=R), z_d=2.0, u_d=1.5)
@@ -104,14 +104,14 @@ def test_los_circle_on_prestero_6dof():
 
 
 def test_los_waypoints_fly_the_legs_on_prestero_6dof():
-    from controller.api import Measurement
-    from controller.guidance import WaypointLos
-    from controller.reference import LosWaypoints
+    from remus_cosim.controller.api import Measurement
+    from remus_cosim.controller.guidance import WaypointLos
+    from remus_cosim.controller.reference import LosWaypoints
 
     ref = LosWaypoints(los=WaypointLos(((0.0, 0.0), (30.0, 0.0), (30.0, 30.0)), lookahead=4.0,
                                        accept_radius=3.0), z_d=1.0)
     plant, c = Remus6DOFPlant(P), AUV_6DOF.replace(alloc=ALLOC)
-    from plant.interface import PlantInputs
+    from remus_cosim.plant.interface import PlantInputs
 
     x, st, gs = plant.initial_state(np.zeros(6), CRUISE), c.initial_state(), ref.initial_state()
     inputs = PlantInputs()
@@ -131,7 +131,7 @@ def test_los_waypoints_fly_the_legs_on_prestero_6dof():
 
 
 def test_auv_6dof_gains_stabilise_the_linearised_vehicle():
-    from controller.design import closed_loop_max_real, linearise, trim_level_flight
+    from remus_cosim.controller.design import closed_loop_max_real, linearise, trim_level_flight
 
     x0, u0, z = trim_level_flight(P, 1.5)
     A, _ = linearise(P, x0, u0)

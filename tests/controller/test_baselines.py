@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from ctrl_test_plants import MassDragBias
 
-from controller.api import Measurement, Reference
-from controller.baselines import Pid, boundary_layer_smc, make_controller
-from controller.closed_loop import simulate
-from controller.rbf_smc import RbfSmc
-from controller.reference import Constant
+from remus_cosim.controller.api import Measurement, Reference
+from remus_cosim.controller.baselines import Pid, boundary_layer_smc, make_controller
+from remus_cosim.controller.closed_loop import simulate
+from remus_cosim.controller.rbf_smc import RbfSmc
+from remus_cosim.controller.reference import Constant
 
 Z6 = np.zeros(6)
 REF = Constant(eta_d=(1.0, 0, 0, 0, 0, 0))

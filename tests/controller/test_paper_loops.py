@@ -8,10 +8,10 @@ at 10 s; PD leaves (B - W)/(Kv Lambda) = 7 N / 200 N/m = 3.5 cm.
 import numpy as np
 import pytest
 
-from controller.baselines import ComputedTorque, Pid, pd
-from controller.paper_runs import diving_run, steering_run
-from controller.rbf_smc import preset
-from plant.params import load_parameter_set
+from remus_cosim.controller.baselines import ComputedTorque, Pid, pd
+from remus_cosim.controller.paper_runs import diving_run, steering_run
+from remus_cosim.controller.rbf_smc import preset
+from remus_cosim.plant.params import load_parameter_set
 
 
 def test_steering_circle_paper_gains_gamma15():
@@ -51,8 +51,8 @@ def test_computed_torque_with_a_wrong_model_copy_leaves_an_offset():
 
 
 def test_paper_f_at_rest_is_the_restoring_force_the_loop_supplies():
-    from controller.api import Measurement, Reference
-    from controller.baselines import paper_f
+    from remus_cosim.controller.api import Measurement, Reference
+    from remus_cosim.controller.baselines import paper_f
 
     p = load_parameter_set()
     f = paper_f("paper_diving", Measurement(np.zeros(6), np.zeros(6), np.zeros(6)),

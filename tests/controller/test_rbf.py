@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from controller.rbf import RbfLayer, channel_input, paper_centres
+from remus_cosim.controller.rbf import RbfLayer, channel_input, paper_centres
 
 
 def test_activation_is_the_gaussian_of_eq8():
@@ -47,7 +47,7 @@ def test_full_input_is_normalised():
 
 
 def test_grid_centres_span_the_plane():
-    from controller.rbf import grid_centres
+    from remus_cosim.controller.rbf import grid_centres
 
     c = grid_centres(-1.5, 1.5, 7)
     assert c.shape == (2, 49)

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from ctrl_test_plants import ExactRbfPlant, MassDragBias
 
-from controller.api import ControllerState, Measurement, Reference
-from controller.baselines import pd
-from controller.closed_loop import simulate
-from controller.rbf import RbfLayer
-from controller.rbf_smc import PAPER_DIVING, PAPER_STEERING, RbfSmc, preset
-from controller.reference import Constant
-from plant.interface import PlantInputs
+from remus_cosim.controller.api import ControllerState, Measurement, Reference
+from remus_cosim.controller.baselines import pd
+from remus_cosim.controller.closed_loop import simulate
+from remus_cosim.controller.rbf import RbfLayer
+from remus_cosim.controller.rbf_smc import PAPER_DIVING, PAPER_STEERING, RbfSmc, preset
+from remus_cosim.controller.reference import Constant
+from remus_cosim.plant.interface import PlantInputs
 
 Z6 = np.zeros(6)
 H = 0.01
@@ -239,7 +239,7 @@ def test_bad_configuration_is_named():
 
 
 def test_replace_centres_resizes_a_uniform_W0_and_full_input_works():
-    from controller.rbf import paper_centres
+    from remus_cosim.controller.rbf import paper_centres
 
     c = preset("paper_diving").replace(centres=paper_centres(np.linspace(-1, 1, 9)))
     assert c.initial_state().W.shape == (2, 9)

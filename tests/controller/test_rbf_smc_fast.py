@@ -7,10 +7,10 @@ import struct
 import numpy as np
 import pytest
 
-from controller.allocation import AllocationParams, allocate, allocate_scalar
-from controller.api import ControllerState, Measurement, Reference
-from controller.rbf import grid_centres
-from controller.rbf_smc import PRESETS, RbfSmc, preset
+from remus_cosim.controller.allocation import AllocationParams, allocate, allocate_scalar
+from remus_cosim.controller.api import ControllerState, Measurement, Reference
+from remus_cosim.controller.rbf import grid_centres
+from remus_cosim.controller.rbf_smc import PRESETS, RbfSmc, preset
 
 
 def _bits(x):

@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from controller.reference import OMEGA_85, Circle, Constant, Helix, Step, Waypoints, make_reference
+from remus_cosim.controller.reference import (
+    OMEGA_85,
+    Circle,
+    Constant,
+    Helix,
+    Step,
+    Waypoints,
+    make_reference,
+)
 
 
 def test_paper_circle_as_printed():

@@ -7,9 +7,9 @@ import struct
 import numpy as np
 import pytest
 
-from controller.api import Reference
-from controller.guidance import wrap_angle
-from controller.reference import Circle, Step, _quintic
+from remus_cosim.controller.api import Reference
+from remus_cosim.controller.guidance import wrap_angle
+from remus_cosim.controller.reference import Circle, Step, _quintic
 
 
 def _bits(r: Reference):

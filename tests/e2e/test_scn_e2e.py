@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.testing import built_fmus
-from scenarios.cli import main
-from scenarios.master import read_csv
-from scenarios.schema import load_scenario
+from remus_cosim.fmus.testing import built_fmus
+from remus_cosim.runner.cli import main
+from remus_cosim.runner.master import read_csv
+from remus_cosim.scenarios.schema import load_scenario
 
 pytestmark = [pytest.mark.e2e, pytest.mark.fmu]
 
@@ -160,7 +160,7 @@ def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
     import subprocess
     import sys
 
-    p = subprocess.Popen([sys.executable, "-m", "scenarios.cli", "run",
+    p = subprocess.Popen([sys.executable, "-m", "remus_cosim.runner.cli", "run",
                           str(SCENARIOS / "paper_steering.toml"), "--out", str(tmp_path),
                           "--fmu-dir", str(fmu_dir), "--no-plots"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -6,8 +6,8 @@ import shutil
 
 import pytest
 
-from fmus.build import ROOT
-from fmus.testing import Instance, built_fmus, cleanup_extracted, free_all
+from remus_cosim.fmus.build import ROOT
+from remus_cosim.fmus.testing import Instance, built_fmus, cleanup_extracted, free_all
 
 
 @pytest.fixture(scope="session")

@@ -1,11 +1,11 @@
-"""`remus-cosim build --out DIR [--only NAMES]` (scenarios/cli.py calls fmus.build.cli_build)."""
+"""`remus-cosim build --out DIR [--only NAMES]` (runner/cli.py calls fmus.build.cli_build)."""
 
 from __future__ import annotations
 
 import pytest
 
-from fmus.build import available_models
-from scenarios.cli import main
+from remus_cosim.fmus.build import available_models
+from remus_cosim.runner.cli import main
 
 pytestmark = pytest.mark.fmu
 
@@ -31,14 +31,15 @@ def test_build_unknown_name_is_a_user_error(tmp_path, capsys):
 
 def test_docs_port_tables_list_every_fmu_and_port():
     # names only: preset values and descriptions follow the libraries, which
-    # others change; run `python -m fmus.build --ports-doc` to refresh
+    # others change; run `python -m remus_cosim.fmus.build --ports-doc` to refresh
     import re
 
-    from fmus.build import BEGIN, END, FMUS_DOC, ports_markdown
+    from remus_cosim.fmus.build import BEGIN, END, FMUS_DOC, ports_markdown
 
     def names(section):
         return re.findall(r"^## (\w+)|^\| `([^`]+)` \|", section, flags=re.M)
 
     text = FMUS_DOC.read_text()
     section = BEGIN + text.split(BEGIN, 1)[1].split(END, 1)[0] + END
-    assert names(section) == names(ports_markdown()), "run: python -m fmus.build --ports-doc"
+    assert names(section) == names(ports_markdown()), \
+        "run: python -m remus_cosim.fmus.build --ports-doc"

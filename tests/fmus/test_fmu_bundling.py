@@ -9,32 +9,38 @@ import zipfile
 import pytest
 from fmpy import read_model_description
 
-from controller.reference import make_reference
-from fmus.build import BuildError, build_fmu, rewrite_imports
-from fmus.testing import Instance, free_all
+from remus_cosim.controller.reference import make_reference
+from remus_cosim.fmus.build import BuildError, build_fmu, rewrite_imports
+from remus_cosim.fmus.testing import Instance, free_all
 
 pytestmark = pytest.mark.fmu
+SHARED_NAMES = ("remus_cosim", "plant", "controller", "fmus")  # what a bundle must not import
 
 
 def test_rewrite_imports_prefixes_only_absolute_project_imports():
-    src = ("from plant.params import load_parameter_set\n"
-           "import controller.rbf as rbf\n"
+    src = ("from remus_cosim.plant.params import load_parameter_set\n"
+           "import remus_cosim.controller.rbf as rbf\n"
            "from .ports import Port\n"
            "import numpy as np\n"
            "def f():\n"
-           "    from fmus.base import PortSlave\n"
-           "    return 'from plant.x import y'  # a string, not an import\n")
+           "    from remus_cosim.fmus.base import PortSlave\n"
+           "    return 'from remus_cosim.plant.x import y'  # a string, not an import\n")
     out = rewrite_imports(src, "B", "x.py")
     assert "from B.plant.params import load_parameter_set" in out
     assert "import B.controller.rbf as rbf" in out
     assert "    from B.fmus.base import PortSlave" in out
     assert "from .ports import Port" in out and "import numpy as np" in out
-    assert "'from plant.x import y'" in out
+    assert "'from remus_cosim.plant.x import y'" in out
 
 
 def test_bare_import_of_a_project_package_is_refused():
-    with pytest.raises(BuildError, match=r"x.py:1: 'import plant.params' without 'as'"):
-        rewrite_imports("import plant.params\n", "B", "x.py")
+    with pytest.raises(BuildError, match=r"x.py:1: 'import remus_cosim.plant.params' without"):
+        rewrite_imports("import remus_cosim.plant.params\n", "B", "x.py")
+
+
+def test_import_of_an_unbundled_package_is_refused():
+    with pytest.raises(BuildError, match=r"x.py:2: imports remus_cosim.runner.master"):
+        rewrite_imports("import os\nfrom remus_cosim.runner.master import Master\n", "B", "x.py")
 
 
 def test_bundled_sources_import_nothing_by_the_shared_names(fmu_paths):
@@ -49,10 +55,10 @@ def test_bundled_sources_import_nothing_by_the_shared_names(fmu_paths):
                 continue
             for node in ast.walk(ast.parse(z.read(name))):
                 if isinstance(node, ast.ImportFrom) and node.level == 0:
-                    assert node.module.split(".")[0] not in ("plant", "controller", "fmus"), name
+                    assert node.module.split(".")[0] not in SHARED_NAMES, name
                 if isinstance(node, ast.Import):
                     for a in node.names:
-                        assert a.name.split(".")[0] not in ("plant", "controller", "fmus"), name
+                        assert a.name.split(".")[0] not in SHARED_NAMES, name
 
 
 def test_two_builds_with_different_code_run_their_own_code_in_one_process(source_copy,

@@ -9,12 +9,12 @@ from dataclasses import fields
 import pytest
 from fmpy import read_model_description
 
-from controller.allocation import AllocationParams
-from controller.baselines import ComputedTorque, Pid
-from controller.guidance import DepthToPitch
-from controller.rbf_smc import RbfSmc
-from plant.fossen import FossenRemus100Params
-from plant.params import COEFFICIENTS
+from remus_cosim.controller.allocation import AllocationParams
+from remus_cosim.controller.baselines import ComputedTorque, Pid
+from remus_cosim.controller.guidance import DepthToPitch
+from remus_cosim.controller.rbf_smc import RbfSmc
+from remus_cosim.plant.fossen import FossenRemus100Params
+from remus_cosim.plant.params import COEFFICIENTS
 
 pytestmark = pytest.mark.fmu
 

@@ -12,7 +12,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from fmus.build import MODELS, available_models, build_fmu
+from remus_cosim.fmus.build import MODELS, available_models, build_fmu
 
 pytestmark = pytest.mark.fmu
 ALL = available_models()
@@ -102,7 +102,7 @@ def test_guids_differ_between_models(fmu_paths):
 
 
 def test_unknown_model_is_a_build_error(tmp_path):
-    from fmus.build import BuildError, build_all
+    from remus_cosim.fmus.build import BuildError, build_all
 
     with pytest.raises(BuildError, match="unknown FMU.*NoSuchModel.*known: "):
         build_all(tmp_path, ["NoSuchModel"])

@@ -169,7 +169,7 @@ def test_library_failure_in_a_step_is_discarded_with_its_message(make):
 
 
 def test_all_finite_decides_overflowing_sums_exactly():
-    from fmus.base import all_finite
+    from remus_cosim.fmus.base import all_finite
 
     assert all_finite(np.array([1.0, -2.0]), np.zeros((2, 3)))
     # huge finite entries overflow the fast sum: the exact check keeps them finite
@@ -194,7 +194,7 @@ def test_real_access_by_value_reference_lists_in_any_order(make):
 
 
 def test_flat_port_access_in_order_and_checks_the_count():
-    from fmus.models.remus_plant import RemusPlant
+    from remus_cosim.fmus.models.remus_plant import RemusPlant
 
     slave = RemusPlant(instance_name="py")
     slave.write_ports(("eta", "depth"), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])

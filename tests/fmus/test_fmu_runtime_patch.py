@@ -17,7 +17,7 @@ import zipfile
 
 import pytest
 
-from fmus.build import PYTHONFMU_DIR, BuildError, build_fmu, patch_exit_use_after_free
+from remus_cosim.fmus.build import PYTHONFMU_DIR, BuildError, build_fmu, patch_exit_use_after_free
 
 pytestmark = pytest.mark.fmu
 

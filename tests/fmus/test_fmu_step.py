@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.api import Measurement
-from controller.api import Reference as Ref
-from controller.baselines import ComputedTorque, Pid
-from controller.rbf_smc import preset
-from controller.reference import make_reference
-from plant.current import ConstantCurrent, GaussMarkovCurrent, ScheduledCurrent
-from plant.fossen import FossenRemus100Params, FossenRemus100Plant
-from plant.interface import PlantInputs
-from plant.paper_models import PaperDivingPlant, PaperSteeringPlant
-from plant.params import load_parameter_set
-from plant.remus6dof import Remus6DOFPlant
+from remus_cosim.controller.api import Measurement
+from remus_cosim.controller.api import Reference as Ref
+from remus_cosim.controller.baselines import ComputedTorque, Pid
+from remus_cosim.controller.rbf_smc import preset
+from remus_cosim.controller.reference import make_reference
+from remus_cosim.plant.current import ConstantCurrent, GaussMarkovCurrent, ScheduledCurrent
+from remus_cosim.plant.fossen import FossenRemus100Params, FossenRemus100Plant
+from remus_cosim.plant.interface import PlantInputs
+from remus_cosim.plant.paper_models import PaperDivingPlant, PaperSteeringPlant
+from remus_cosim.plant.params import load_parameter_set
+from remus_cosim.plant.remus6dof import Remus6DOFPlant
 
 pytestmark = pytest.mark.fmu
 H = 0.05
@@ -130,7 +130,7 @@ def test_rbf_smc_overrides_reach_the_law(make):
     inst = make("RbfSmcController", mode="paper_steering", Gamma=[100.0, -1, -1, -1, -1, -1],
                 Kv=[-1, 50.0, -1, -1, -1, -1], robust="tanh", phi=0.1, n_nodes=9,
                 centre_span=0.2, tau_max=[10.0, 0, 0, 0, 0, 0], **MEAS, **REF)
-    from controller.rbf import paper_centres
+    from remus_cosim.controller.rbf import paper_centres
 
     ctrl = preset("paper_steering", Gamma=np.array([100.0, 15.0]), Kv=np.array([100.0, 50.0]),
                   robust="tanh", phi=0.1, centres=paper_centres(np.linspace(-0.2, 0.2, 9)),
@@ -198,7 +198,7 @@ def test_reference_equals_library(make, trajectory, fmu_params, lib_params):
 
 
 def test_reference_los_uses_the_measured_position(make):
-    from controller.guidance import CircleLos
+    from remus_cosim.controller.guidance import CircleLos
 
     inst = make("Reference", trajectory="los_circle", radius=8.0, lookahead=3.0, z_d=4.0)
     eta = np.array([3.0, 4.0, 1.0, 0, 0, 0])
@@ -253,7 +253,7 @@ def test_reference_switches_on_the_nanosecond_grid(make):
 
 
 def test_rbf_smc_full_network_input(make):
-    from controller.rbf import paper_centres
+    from remus_cosim.controller.rbf import paper_centres
 
     scale = [0.5, 1.0, 10.0, 2.0, 0.4]
     inst = make("RbfSmcController", mode="paper_diving", rbf_input="full",
@@ -284,7 +284,7 @@ def test_computed_torque_steps_equal_library(make, mode):
 
 
 def test_reference_los_waypoints_keeps_its_leg_in_the_state(make):
-    from controller.guidance import WaypointLos
+    from remus_cosim.controller.guidance import WaypointLos
 
     wps = {"wp_count": 3, "wp_x": [0, 20, 20, 0, 0, 0, 0, 0], "wp_y": [0, 0, 20, 0, 0, 0, 0, 0]}
     inst = make("Reference", trajectory="los_waypoints", accept_radius=3.0, z_d=2.0, **wps)

@@ -25,14 +25,14 @@ def toy_fmu_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def toy_scenario(toy_fmu_dir):
-    from scenarios.schema import load_scenario
+    from remus_cosim.scenarios.schema import load_scenario
 
     return load_scenario(TOY / "toy_loop.toml", fmu_dir=toy_fmu_dir)
 
 
 @pytest.fixture(scope="session")
 def toy_ssp(toy_scenario, tmp_path_factory) -> Path:
-    from scenarios.export import export_ssp
+    from remus_cosim.runner.export import export_ssp
 
     return export_ssp(toy_scenario, tmp_path_factory.mktemp("toy_export") / "toy_loop.ssp")
 
@@ -40,7 +40,7 @@ def toy_ssp(toy_scenario, tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def real_fmu_dir(tmp_path_factory) -> Path:
     """Every project FMU, built by the project's builder into a temp folder."""
-    from fmus.build import build_all
+    from remus_cosim.fmus.build import build_all
 
     out = tmp_path_factory.mktemp("fmus")
     build_all(out)

@@ -248,7 +248,7 @@ def _modules_loaded_by_fmus(scenario_file: str, fmu_dir: str, n: int) -> list[st
     What an FMU imports is what a C host's interpreter must finalise again:
     scipy there crashes ``Py_FinalizeEx`` (see docs/interop.md).
     """
-    from scenarios.schema import load_scenario
+    from remus_cosim.scenarios.schema import load_scenario
 
     sc = load_scenario(scenario_file, fmu_dir=fmu_dir)
     before = {m.split(".")[0] for m in sys.modules}

@@ -19,7 +19,7 @@ import interop_hosts as hosts
 import numpy as np
 import pytest
 
-from scenarios.export import embedded_python_env
+from remus_cosim.runner.export import embedded_python_env
 
 pytestmark = pytest.mark.interop
 
@@ -42,8 +42,8 @@ def _reference(scenario, names):
 
 
 def _master(scenario) -> dict[str, np.ndarray]:
-    """This project's master (scenarios.master) on the scenario, in this process."""
-    from scenarios.master import master_for
+    """This project's master (remus_cosim.runner.master) on the scenario, in this process."""
+    from remus_cosim.runner.master import master_for
 
     m, fmus = master_for(scenario)
     try:
@@ -149,8 +149,8 @@ def test_ecos_command_line_needs_the_preload(toy_ssp, toy_scenario, tmp_path):
 
 def test_step_multiples_same_in_libcosim(toy_fmu_dir, tmp_path):
     """A controller at 4 h: our master and libcosim (OSP-IS stepSize, SSP StepSizeHint)."""
-    from scenarios.export import export_notes, export_ssp
-    from scenarios.schema import load_scenario
+    from remus_cosim.runner.export import export_notes, export_ssp
+    from remus_cosim.scenarios.schema import load_scenario
 
     sc = load_scenario(hosts.HERE.parent / "toy" / "toy_loop_multirate.toml",
                        fmu_dir=toy_fmu_dir)

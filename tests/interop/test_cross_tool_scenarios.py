@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from test_cross_tool import CSV_TOL, TOL, _master, _names
 
-from scenarios.export import embedded_python_env, export_notes, export_ssp
+from remus_cosim.runner.export import embedded_python_env, export_notes, export_ssp
 
 pytestmark = pytest.mark.interop
 
@@ -50,7 +50,7 @@ def _known(request, scenario: str, check: str) -> None:
 
 @pytest.fixture(scope="module", params=list(SCENARIOS))
 def runs(request, real_fmu_dir, tmp_path_factory):
-    from scenarios.schema import load_scenario
+    from remus_cosim.scenarios.schema import load_scenario
 
     name = request.param
     sc = load_scenario(ROOT / "scenarios" / f"{name}.toml",

@@ -29,12 +29,12 @@ import interop_hosts as hosts
 import numpy as np
 import pytest
 
-from controller.reference import make_reference
-from fmus.build import available_models
-from fmus.testing import built_fmus
-from plant.interface import PlantInputs
-from plant.params import load_parameter_set
-from plant.remus6dof import Remus6DOFPlant
+from remus_cosim.controller.reference import make_reference
+from remus_cosim.fmus.build import available_models
+from remus_cosim.fmus.testing import built_fmus
+from remus_cosim.plant.interface import PlantInputs
+from remus_cosim.plant.params import load_parameter_set
+from remus_cosim.plant.remus6dof import Remus6DOFPlant
 
 pytestmark = [pytest.mark.interop, pytest.mark.fmu]
 # the ecospy wheel's command-line host, found without importing ecospy (the wheel

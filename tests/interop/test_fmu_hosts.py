@@ -12,17 +12,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.api import Measurement, Reference
-from controller.baselines import ComputedTorque, Pid
-from controller.rbf_smc import preset
-from controller.reference import make_reference
-from fmus.interop import HOSTS, run_in_subprocess
-from fmus.testing import built_fmus
-from plant.current import GaussMarkovCurrent
-from plant.fossen import FossenRemus100Plant
-from plant.interface import PlantInputs
-from plant.params import load_parameter_set
-from plant.remus6dof import Remus6DOFPlant
+from remus_cosim.controller.api import Measurement, Reference
+from remus_cosim.controller.baselines import ComputedTorque, Pid
+from remus_cosim.controller.rbf_smc import preset
+from remus_cosim.controller.reference import make_reference
+from remus_cosim.fmus.interop import HOSTS, run_in_subprocess
+from remus_cosim.fmus.testing import built_fmus
+from remus_cosim.plant.current import GaussMarkovCurrent
+from remus_cosim.plant.fossen import FossenRemus100Plant
+from remus_cosim.plant.interface import PlantInputs
+from remus_cosim.plant.params import load_parameter_set
+from remus_cosim.plant.remus6dof import Remus6DOFPlant
 
 pytestmark = [pytest.mark.interop, pytest.mark.fmu]
 N, H = 8, 0.05

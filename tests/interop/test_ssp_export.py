@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
-from scenarios.export import (
+from remus_cosim.runner.export import (
     NS,
     OSP_IS_NS,
     PARAMETER_SET,
@@ -203,7 +203,8 @@ def test_output_must_be_an_ssp_file(toy_scenario, tmp_path):
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "scenarios.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "remus_cosim.runner.cli", *args],
+                          capture_output=True,
                           text=True, cwd=cwd, timeout=120)
 
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from plant.current import (
+from remus_cosim.plant.current import (
     ConstantCurrent,
     CurrentState,
     GaussMarkovCurrent,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from plant.fossen import (
+from remus_cosim.plant.fossen import (
     MUNK_ENTRIES,
     N_STATES,
     FossenParameterError,
@@ -26,8 +26,8 @@ from plant.fossen import (
     rk4_advance,
     rotation_zyx,
 )
-from plant.integrators import rk4_step
-from plant.interface import PlantInputs, PlantOutputs
+from remus_cosim.plant.integrators import rk4_step
+from remus_cosim.plant.interface import PlantInputs, PlantOutputs
 
 MODEL = build_model()
 P = MODEL.params

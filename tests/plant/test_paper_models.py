@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from plant.integrators import rk4_solve, solve_ivp_reference
-from plant.interface import PlantInputs
-from plant.paper_models import (
+from remus_cosim.plant.integrators import rk4_solve, solve_ivp_reference
+from remus_cosim.plant.interface import PlantInputs
+from remus_cosim.plant.paper_models import (
     U_NOMINAL,
     DivingModel,
     PaperDivingPlant,
@@ -16,7 +16,7 @@ from plant.paper_models import (
     diving_rhs,
     steering_rhs,
 )
-from plant.params import load_parameter_set
+from remus_cosim.plant.params import load_parameter_set
 
 P = load_parameter_set()
 

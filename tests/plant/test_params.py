@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from plant.params import (
+from remus_cosim.plant.params import (
     COEFFICIENTS,
     DATA_DIR,
     ParameterError,

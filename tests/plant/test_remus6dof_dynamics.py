@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from plant import remus6dof as r6
-from plant import trim
-from plant.integrators import solve_ivp_reference
-from plant.interface import PlantInputs
-from plant.params import load_parameter_set
-from plant.reference_runs import CASES, PARAMETER_SETS, csv_path, read_csv, run_case
+from remus_cosim.plant import remus6dof as r6
+from remus_cosim.plant import trim
+from remus_cosim.plant.integrators import solve_ivp_reference
+from remus_cosim.plant.interface import PlantInputs
+from remus_cosim.plant.params import load_parameter_set
+from remus_cosim.plant.reference_runs import CASES, PARAMETER_SETS, csv_path, read_csv, run_case
 
 SETS = {name: load_parameter_set(name) for name in PARAMETER_SETS}
 SYM = SETS["prestero2001"]

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from plant import remus6dof as r6
-from plant.params import load_parameter_set
+from remus_cosim.plant import remus6dof as r6
+from remus_cosim.plant.params import load_parameter_set
 
 SETS = {"prestero2001": load_parameter_set(),
         "prestero2001_printed": load_parameter_set("prestero2001_printed")}
@@ -161,7 +161,7 @@ def test_euler_singularity_is_reported():
                                     SYM.replace(fin_time_constant=0.0, prop_time_constant=0.0)],
                          ids=["sym", "offsets", "no-lag"])
 def test_inlined_rk4_equals_rk4_step_on_the_reference_rhs(params):
-    from plant.integrators import rk4_step
+    from remus_cosim.plant.integrators import rk4_step
 
     rk4 = r6.make_fast_rk4(params)
     rng = np.random.default_rng(7)
@@ -181,7 +181,7 @@ def test_plant_outputs():
     nu0 = np.array([1.2, 0.1, -0.05, 0.01, 0.02, -0.03])
     x = plant.initial_state(eta0, nu0)
     assert x.shape == (plant.n_states,) == (15,)
-    from plant.interface import PlantInputs
+    from remus_cosim.plant.interface import PlantInputs
 
     inp = PlantInputs(rudder=0.1, stern_plane=-0.05, propeller_rpm=1200.0,
                       current_ned=np.array([0.2, -0.1, 0.0]))
@@ -202,8 +202,8 @@ def test_plant_outputs():
 
 
 def test_initial_state_with_spinning_propeller_holds_cruise():
-    from plant import trim
-    from plant.interface import PlantInputs
+    from remus_cosim.plant import trim
+    from remus_cosim.plant.interface import PlantInputs
 
     p = SYM.replace(B=SYM.W)
     eq = trim.solve_equilibrium(p)
@@ -217,7 +217,7 @@ def test_initial_state_with_spinning_propeller_holds_cruise():
 
 
 def test_bad_step_arguments_are_named():
-    from plant.interface import PlantInputs
+    from remus_cosim.plant.interface import PlantInputs
 
     plant = r6.Remus6DOFPlant(SYM)
     x = plant.initial_state(np.zeros(6), np.zeros(6))

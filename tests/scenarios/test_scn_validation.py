@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from scn_fakes import write_fake_fmus
 
-from scenarios.cli import main
-from scenarios.schema import ScenarioError, load_scenario, parse_override
+from remus_cosim.runner.cli import main
+from remus_cosim.scenarios.schema import ScenarioError, load_scenario, parse_override
 
 BAD = sorted((Path(__file__).parent / "bad").glob("*.toml"))
 
@@ -50,7 +50,7 @@ def test_bad_scenario_is_rejected_with_its_message(path, fmu_dir, capsys):
 
 def test_subprocess_exit_status_2_and_no_traceback(fmu_dir):
     path = BAD[0]
-    p = subprocess.run([sys.executable, "-m", "scenarios.cli", "validate", str(path),
+    p = subprocess.run([sys.executable, "-m", "remus_cosim.runner.cli", "validate", str(path),
                         "--fmu-dir", str(fmu_dir)], capture_output=True, text=True)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
@@ -139,7 +139,7 @@ def test_extends_merges_tables_and_replaces_arrays(tmp_path, fmu_dir):
 
 
 def test_measure_overhead_runs_the_scenario_loop_with_null_components(tmp_path, fmu_dir):
-    from scenarios.master import measure_overhead
+    from remus_cosim.runner.master import measure_overhead
 
     sc = load_scenario(write(tmp_path, "ok.toml", BASE), fmu_dir=fmu_dir)
     m = measure_overhead(sc, repeats=1)
@@ -148,7 +148,7 @@ def test_measure_overhead_runs_the_scenario_loop_with_null_components(tmp_path, 
 
 
 def test_shipped_scenarios_by_name_and_unknown_names(fmu_dir, capsys):
-    from scenarios.run import resolve_scenario
+    from remus_cosim.runner.run import resolve_scenario
 
     assert resolve_scenario("paper_diving").endswith("scenarios/paper_diving.toml")
     assert main(["validate", "no_such_scenario", "--fmu-dir", str(fmu_dir)]) == 2

@@ -7,9 +7,9 @@ For each benchmark scenario (``paper_steering``, ``remus6dof_depth_heading``;
     controller, current and reference library objects that the FMUs hold,
     stepped by a plain Python loop with no FMI, with the master's Jacobi
     data flow and one-step delay, so it gives the master's trajectories;
-(b) this project's master (``scenarios.master``) with the FMUs;
+(b) this project's master (``remus_cosim.runner.master``) with the FMUs;
 (c) libcosim (libcosimpy) with the same FMUs, from the scenario's exported
-    ``OspSystemStructure.xml`` (``scenarios.export``).
+    ``OspSystemStructure.xml`` (``remus_cosim.runner.export``).
 
 Printed for each: wall and process-CPU time per simulated second, the
 real-time factor, the ratio (b)/(a), the FMI overhead per component per
@@ -52,10 +52,11 @@ from typing import Any
 
 import numpy as np
 
-from .master import FmuSet, Master, NullSlave, Result, master_for, measure_overhead
-from .schema import Scenario, load_scenario
+from remus_cosim.scenarios import SHIPPED_DIR
+from remus_cosim.scenarios.schema import Scenario, load_scenario
 
-HERE = Path(__file__).resolve().parent
+from .master import FmuSet, Master, NullSlave, Result, master_for, measure_overhead
+
 BENCH_SCENARIOS = ("paper_steering", "remus6dof_depth_heading")
 BENCH_STOP = 100.0  # s, at the scenario's step (0.01 s)
 GROWTH_STOPS = (25.0, 50.0, 100.0)
@@ -275,7 +276,7 @@ def _kind(cls: type) -> type[_Comp]:
 class MonolithicLoop:
     """Scenario components as library objects in a plain loop (no FMI); same results as the master.
 
-    Mirrors ``scenarios.master.Master`` for a bound scenario: start values,
+    Mirrors ``remus_cosim.runner.master.Master`` for a bound scenario: start values,
     then initial propagation from the outputs held before initialisation
     (zero), then each component's set-up (its initial outputs), then per step
     ``k`` (``t = t0 + k h`` from the counter), Jacobi: every due component
@@ -465,7 +466,7 @@ class Timing:
 
 
 def load(name: str, fmu_dir: str | Path, stop: float | None = None) -> Scenario:
-    path = Path(name) if name.endswith(".toml") else HERE / f"{name}.toml"
+    path = Path(name) if name.endswith(".toml") else SHIPPED_DIR / f"{name}.toml"
     ov = [] if stop is None else [f"simulation.stop={stop!r}"]
     return load_scenario(path, overrides=ov, fmu_dir=fmu_dir)
 
@@ -629,27 +630,27 @@ def peak_memory(run, storage_bytes: int) -> dict[str, float]:
 
 # (label, file path part, function names, cumulative?) ; indented labels nest in the one above
 PROFILE_KEYS = (
-    ("FMI fmi2SetReal (master FmuSlave.set_inputs)", "scenarios/master.py", ("set_inputs",), True),
+    ("FMI fmi2SetReal (master FmuSlave.set_inputs)", "runner/master.py", ("set_inputs",), True),
     ("  pythonfmu set_real (Python, per value)", "pythonfmu/fmi2slave.py", ("set_real",), True),
-    ("FMI fmi2GetReal (master FmuSlave.get_outputs)", "scenarios/master.py", ("get_outputs",),
+    ("FMI fmi2GetReal (master FmuSlave.get_outputs)", "runner/master.py", ("get_outputs",),
      True),
     ("  pythonfmu get_real (Python, per value)", "pythonfmu/fmi2slave.py", ("get_real",), True),
-    ("FMI fmi2DoStep (master FmuSlave.do_step)", "scenarios/master.py", ("do_step",), True),
+    ("FMI fmi2DoStep (master FmuSlave.do_step)", "runner/master.py", ("do_step",), True),
     ("  slave do_step (fmus/base.py, NaN check)", "fmus/base.py", ("do_step",), True),
     ("    slave vec/set_vec/set_outputs", "fmus/base.py", ("vec", "set_vec", "set_outputs"),
      True),
     ("    plant slave step (plant_base.py)", "fmus/models/plant_base.py", ("step",), True),
     ("    controller slave step", "fmus/models/controller_base.py", ("step",), True),
     ("    reference slave step", "fmus/models/reference.py", ("step",), True),
-    ("bench components (scenarios/bench.py)", "scenarios/bench.py", ("step",), True),
+    ("bench components (runner/bench.py)", "runner/bench.py", ("step",), True),
     ("plant.step (library)", "plant/", ("step",), True),
     ("plant.outputs (library)", "plant/", ("outputs",), True),
     ("controller.step (library)", "controller/", ("step",), True),
     ("  Measurement/Reference checks (api.py)", "controller/api.py", ("__post_init__",), True),
     ("reference evaluate (library)", "controller/reference.py", ("evaluate",), True),
     ("current step (library)", "plant/current.py", ("step",), True),
-    ("master loop, own time (Master._loop)", "scenarios/master.py", ("_loop",), False),
-    ("bench loop, own time (MonolithicLoop.loop)", "scenarios/bench.py", ("loop",), False),
+    ("master loop, own time (Master._loop)", "runner/master.py", ("_loop",), False),
+    ("bench loop, own time (MonolithicLoop.loop)", "runner/bench.py", ("loop",), False),
 )
 
 
@@ -909,7 +910,7 @@ def cli_bench(args) -> int:
             try:
                 bench_scenario(name, fmu_dir, what, stop, fmus, Path(work))
             except Exception as e:
-                from .schema import ScenarioError
+                from remus_cosim.scenarios.schema import ScenarioError
 
                 if isinstance(e, ScenarioError | BenchError):
                     print(f"remus-cosim bench: {name}: {e}", file=sys.stderr)

@@ -1,10 +1,10 @@
 """Committed reference results: decimate a run into ``scenarios/reference/``.
 
-``python -m scenarios.refdata RESULT_DIR OUT.csv --every 1.0 --vars plant.eta ...``
+``python -m remus_cosim.analysis.refdata RESULT_DIR OUT.csv --every 1.0 --vars plant.eta ...``
 keeps one row per ``every`` seconds and the named columns (a vector name
 such as ``plant.eta`` keeps all its elements), at 17 significant digits.
 
-``python -m scenarios.refdata --regenerate --fmu-dir build/fmus`` re-runs
+``python -m remus_cosim.analysis.refdata --regenerate --fmu-dir build/fmus`` re-runs
 every shipped scenario that has a ``[reference_result]`` and rewrites its
 file with the same columns and spacing (do this, and say why in the commit,
 when a change to a plant or controller moves the trajectories on purpose).
@@ -22,7 +22,7 @@ import numpy as np
 def decimate(result_csv: str | Path, out_csv: str | Path, every: float,
              variables: list[str]) -> int:
     """Write the decimated reference file; returns the number of rows."""
-    from .master import read_csv
+    from remus_cosim.runner.master import read_csv
 
     cols, data = read_csv(result_csv)
     keep = []
@@ -45,11 +45,12 @@ def regenerate(fmu_dir: str | Path, names: list[str] | None = None) -> None:
     """Re-run the shipped scenarios with a reference result; rewrite the files."""
     import tempfile
 
-    from .master import read_csv
-    from .run import run_scenario
-    from .schema import load_scenario
+    from remus_cosim.runner.master import read_csv
+    from remus_cosim.runner.run import run_scenario
+    from remus_cosim.scenarios import SHIPPED_DIR
+    from remus_cosim.scenarios.schema import load_scenario
 
-    here = Path(__file__).parent
+    here = SHIPPED_DIR
     for path in sorted(here.glob("*.toml")):
         if names and path.stem not in names:
             continue
@@ -68,7 +69,7 @@ def regenerate(fmu_dir: str | Path, names: list[str] | None = None) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m scenarios.refdata", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m remus_cosim.analysis.refdata", description=__doc__)
     ap.add_argument("result_dir", nargs="?")
     ap.add_argument("out", nargs="?")
     ap.add_argument("--every", type=float, default=1.0, help="seconds between rows")

@@ -1,6 +1,6 @@
 """The bench's monolithic loop against the master, and the bench command on a tiny run.
 
-The monolithic loop (scenarios.bench.MonolithicLoop) must give the master's
+The monolithic loop (remus_cosim.runner.bench.MonolithicLoop) must give the master's
 trajectories bit for bit: same library objects (the code bundled in the
 FMUs), same Jacobi data flow, one-step delay, initial values and time grid.
 """
@@ -16,10 +16,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.testing import built_fmus
-from scenarios.bench import BenchError, MonolithicLoop, _parse_what, load, same_trajectories
-from scenarios.cli import main
-from scenarios.master import FmuSet, master_for
+from remus_cosim.fmus.testing import built_fmus
+from remus_cosim.runner.bench import (
+    BenchError,
+    MonolithicLoop,
+    _parse_what,
+    load,
+    same_trajectories,
+)
+from remus_cosim.runner.cli import main
+from remus_cosim.runner.master import FmuSet, master_for
 
 pytestmark = pytest.mark.fmu
 
@@ -84,7 +90,7 @@ def test_a_different_trajectory_is_seen_as_different(fmu_dir, fmus):
 def test_master_direct_fmi_loop_equals_its_general_loop(fmu_dir, fmus, monkeypatch):
     # Jacobi with unit step multiples calls fmpy's C functions directly; a subclass of
     # FmuSlave (same calls through its methods) takes the general loop
-    from scenarios.master import FmuSlave
+    from remus_cosim.runner.master import FmuSlave
 
     class Wrapped(FmuSlave):
         pass
@@ -149,7 +155,8 @@ def test_bench_command_bad_what_is_status_2(fmu_dir, capsys):
 def test_bench_command_with_libcosim_in_its_own_process(fmu_dir):
     # libcosim loads the FMUs' libraries itself: run it as the real command line does
     proc = subprocess.run(
-        [sys.executable, "-m", "scenarios.cli", "bench", "--fmu-dir", str(fmu_dir), "--what",
+        [sys.executable, "-m", "remus_cosim.runner.cli", "bench", "--fmu-dir", str(fmu_dir),
+         "--what",
          "libcosim", "stop=0.1", "scenarios=remus6dof_depth_heading"],
         capture_output=True, text=True, timeout=120, cwd=ROOT,
         env={**os.environ, "PYTHONPATH": str(ROOT)})

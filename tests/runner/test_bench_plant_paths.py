@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plant.fossen import FossenRemus100Plant, rotation_zyx
-from plant.interface import PlantInputs
-from plant.paper_models import PaperDivingPlant, PaperSteeringPlant
-from plant.params import load_parameter_set
-from plant.remus6dof import Remus6DOFPlant
+from remus_cosim.plant.fossen import FossenRemus100Plant, rotation_zyx
+from remus_cosim.plant.interface import PlantInputs
+from remus_cosim.plant.paper_models import PaperDivingPlant, PaperSteeringPlant
+from remus_cosim.plant.params import load_parameter_set
+from remus_cosim.plant.remus6dof import Remus6DOFPlant
 
 FIELDS = ("eta", "nu", "eta_dot", "depth", "speed", "rudder_actual", "stern_plane_actual",
           "propeller_rpm_actual")

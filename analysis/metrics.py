@@ -92,7 +92,7 @@ def compare_reference(t: np.ndarray, columns: list[str], values: np.ndarray,
 
     Passes when ``|run - ref| <= atol + rtol |ref|`` everywhere.
     """
-    from .master import read_csv
+    from remus_cosim.runner.master import read_csv
 
     ref_cols, ref = read_csv(ref_path)
     names = variables if variables is not None else [c for c in ref_cols if c in columns]
@@ -120,7 +120,7 @@ def compare_reference(t: np.ndarray, columns: list[str], values: np.ndarray,
 
 
 def compute_metrics(scenario, result) -> dict:
-    """The metrics of ``[metrics]`` for a :class:`~scenarios.master.Result`."""
+    """The metrics of ``[metrics]`` for a :class:`~remus_cosim.runner.master.Result`."""
     m = scenario.metrics
     t = result.times
     col = result.column

@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
-from .schema import Scenario
+from remus_cosim.scenarios.schema import Scenario
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -335,7 +335,7 @@ def embedded_python_env(env: dict[str, str] | None = None) -> dict[str, str]:
 
 def cli_export_ssp(args) -> int:
     """``remus-cosim export-ssp SCENARIO --out FILE [--fmu-dir DIR]``."""
-    from .schema import ScenarioError, load_scenario
+    from remus_cosim.scenarios.schema import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario, fmu_dir=args.fmu_dir)

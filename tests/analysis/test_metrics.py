@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from scenarios.metrics import (
+from remus_cosim.analysis.metrics import (
     after,
     control_figures,
     error_signal,
@@ -69,7 +69,7 @@ def test_control_figures():
 
 
 def test_compare_reference_pass_fail_and_partial(tmp_path):
-    from scenarios.metrics import compare_reference
+    from remus_cosim.analysis.metrics import compare_reference
 
     ref = tmp_path / "ref.csv"
     tr = np.arange(0.0, 10.01, 1.0)

@@ -13,15 +13,16 @@ import sys
 
 # subcommand -> (module, function, help). The function takes the parsed
 # argparse namespace and returns an exit status.
+_NS = "remus_cosim."
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
-    "build": ("fmus.build", "cli_build", "build every FMU into a folder"),
-    "run": ("scenarios.run", "cli_run", "run a scenario; write results, metrics and plots"),
-    "validate": ("scenarios.run", "cli_validate", "check a scenario file, list every problem"),
-    "info": ("scenarios.run", "cli_info", "print an FMU's interface"),
-    "export-ssp": ("scenarios.export", "cli_export_ssp", "write SSP 1.0 and OSP-IS files"),
-    "plot": ("scenarios.plots", "cli_plot", "draw the figures of a result folder"),
-    "report": ("scenarios.report", "cli_report", "one HTML page comparing result folders"),
-    "bench": ("scenarios.bench", "cli_bench", "measure speed, print ratios"),
+    "build": (_NS + "fmus.build", "cli_build", "build every FMU into a folder"),
+    "run": (_NS + "runner.run", "cli_run", "run a scenario; write results, metrics and plots"),
+    "validate": (_NS + "runner.run", "cli_validate", "check a scenario file, list every problem"),
+    "info": (_NS + "runner.run", "cli_info", "print an FMU's interface"),
+    "export-ssp": (_NS + "runner.export", "cli_export_ssp", "write SSP 1.0 and OSP-IS files"),
+    "plot": (_NS + "analysis.plots", "cli_plot", "draw the figures of a result folder"),
+    "report": (_NS + "analysis.report", "cli_report", "one HTML page comparing result folders"),
+    "bench": (_NS + "runner.bench", "cli_bench", "measure speed, print ratios"),
 }
 
 
@@ -85,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if getattr(args, "scenario", None):
         # a shipped scenario by name for every command that takes one
-        from scenarios.run import resolve_scenario
+        from remus_cosim.runner.run import resolve_scenario
 
         args.scenario = resolve_scenario(args.scenario)
     module_name, func_name, _ = SUBCOMMANDS[args.command]

@@ -49,7 +49,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .schema import ModelInterface, ScalarConnection, Scenario
+from remus_cosim.scenarios.schema import ModelInterface, ScalarConnection, Scenario
 
 
 class CosimError(RuntimeError):

@@ -15,7 +15,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .schema import Scenario, ScenarioError, load_scenario, read_interface, resolve_fmu
+from remus_cosim.scenarios import SHIPPED_DIR
+from remus_cosim.scenarios.schema import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    read_interface,
+    resolve_fmu,
+)
 
 EXIT_USER_ERROR = 2
 EXIT_RUN_FAILED = 1
@@ -74,8 +81,9 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = Tr
     Returns (Result, metrics dict). Partial results are written too when the
     run fails or is interrupted.
     """
+    from remus_cosim.analysis.metrics import compute_metrics
+
     from .master import ProgressBar, master_for
-    from .metrics import compute_metrics
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -95,13 +103,13 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = Tr
     (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
     (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
     if plots and result.n_rows > 1 and scenario.plots.kind != "none":
-        from .plots import plot_result_dir
+        from remus_cosim.analysis.plots import plot_result_dir
 
         plot_result_dir(out)
     return result, metrics
 
 
-SHIPPED = Path(__file__).parent
+SHIPPED = SHIPPED_DIR
 
 
 def resolve_scenario(name: str) -> str:

@@ -14,7 +14,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from scenarios.schema import ModelInterface, Variable
+from remus_cosim.scenarios.schema import ModelInterface, Variable
 
 # (name, causality, variability, type, unit, start)
 V6 = range(1, 7)

@@ -38,7 +38,7 @@ def _plt():
 
 class _Data:
     def __init__(self, folder: Path):
-        from .master import read_csv
+        from remus_cosim.runner.master import read_csv
 
         self.columns, data = read_csv(folder / "results.csv")
         self.t = data[:, 0]
@@ -78,8 +78,8 @@ def _channels(d: _Data, plt, folder, files, name, title, comp, vec, idx, labels,
 
 def paper_f_series(d: _Data, roles: dict, mode: str) -> np.ndarray | None:
     """eq. 14's f at every row, shape (rows, 6), or None if a signal is missing."""
-    from controller.api import Measurement, Reference, channel_signals
-    from controller.baselines import ComputedTorque
+    from remus_cosim.controller.api import Measurement, Reference, channel_signals
+    from remus_cosim.controller.baselines import ComputedTorque
 
     p, r = roles["plant"], roles["reference"]
 

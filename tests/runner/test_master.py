@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scn_fakes import FakeSlave, clock, gain, integrator
 
-from scenarios.master import Callback, Master, gauss_seidel_order, read_csv
-from scenarios.schema import ScalarConnection as C
+from remus_cosim.runner.master import Callback, Master, gauss_seidel_order, read_csv
+from remus_cosim.scenarios.schema import ScalarConnection as C
 
 
 def run(slaves, conns, **kw):
@@ -183,7 +183,7 @@ def test_sigint_stops_at_the_next_step_boundary():
 def test_fmu_cache_reuses_and_prunes_extractions(tmp_path, monkeypatch):
     import zipfile
 
-    from scenarios.master import FmuSet
+    from remus_cosim.runner.master import FmuSet
 
     monkeypatch.setenv("REMUS_COSIM_CACHE", str(tmp_path / "cache"))
     dirs = []
@@ -217,7 +217,7 @@ def test_the_step_loop_allocates_nothing_that_grows_with_the_run():
 
     from scn_fakes import interface
 
-    from scenarios.master import NullSlave
+    from remus_cosim.runner.master import NullSlave
 
     e, tau = [f"eta[{i}]" for i in range(1, 7)], [f"tau[{i}]" for i in range(1, 7)]
     conns = [C("plant", v, "ctrl", v) for v in e] + [C("ctrl", v, "plant", v) for v in tau]
