@@ -22,6 +22,8 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "export-ssp": (_NS + "runner.export", "cli_export_ssp", "write SSP 1.0 and OSP-IS files"),
     "plot": (_NS + "analysis.plots", "cli_plot", "draw the figures of a result folder"),
     "report": (_NS + "analysis.report", "cli_report", "one HTML page comparing result folders"),
+    "campaign": (_NS + "runner.campaign", "cli_campaign",
+                 "many runs: Monte Carlo, designs, sensitivity (local pool or Dask)"),
     "bench": (_NS + "runner.bench", "cli_bench", "measure speed, print ratios"),
 }
 
@@ -42,7 +44,8 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
     elif name == "validate":
-        p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+        p.add_argument("scenario", help="scenario or campaign TOML file, or the name of a "
+                                        "shipped scenario")
         p.add_argument("--fmu-dir", default="build/fmus")
         p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE")
     elif name == "info":
@@ -57,6 +60,28 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
     elif name == "report":
         p.add_argument("result_dirs", nargs="+")
         p.add_argument("--out", default="report.html")
+    elif name == "campaign":
+        p.add_argument("campaign", help="campaign TOML file, or the name of a shipped campaign")
+        p.add_argument("--out", required=True, help="result folder")
+        p.add_argument("--fmu-dir", default="build/fmus",
+                       help="where FMUs named in the base scenario are")
+        p.add_argument("--workers", type=int,
+                       help="worker processes (default: the cores; with --scheduler local, "
+                            "the LocalCluster's workers)")
+        p.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on Dask: tcp://HOST:PORT or tls://HOST:PORT of a running "
+                            "scheduler, or 'local' for a LocalCluster")
+        p.add_argument("--tls-ca", help="CA certificate (PEM) for a tls:// scheduler")
+        p.add_argument("--tls-cert", help="client certificate (PEM)")
+        p.add_argument("--tls-key", help="client private key (PEM)")
+        p.add_argument("--resume", action="store_true",
+                       help="continue a stopped campaign in --out, skipping finished runs")
+        p.add_argument("--force", action="store_true", help="clear a non-empty --out first")
+        p.add_argument("--runs", type=int, help="replace the file's runs (a quick look)")
+        p.add_argument("--save-runs", action="store_true",
+                       help="also write every run's full results.csv under runs/")
+        p.add_argument("--no-report", action="store_true", help="skip figures and HTML")
+        p.add_argument("--quiet", action="store_true", help="no progress output")
     elif name == "bench":
         p.add_argument("--fmu-dir", default="build/fmus")
         p.add_argument("--what", nargs="*",
@@ -90,6 +115,11 @@ def main(argv: list[str] | None = None) -> int:
 
         args.scenario = resolve_scenario(args.scenario)
     module_name, func_name, _ = SUBCOMMANDS[args.command]
+    if args.command == "validate":
+        from remus_cosim.runner.campaign_spec import is_campaign_file
+
+        if is_campaign_file(args.scenario):
+            module_name, func_name = _NS + "runner.campaign", "cli_validate_campaign"
     func = getattr(importlib.import_module(module_name), func_name)
     try:
         status = int(func(args) or 0)

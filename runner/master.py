@@ -108,10 +108,13 @@ class FmuSlave:
     """One FMU instance on fmpy's low-level :class:`fmpy.fmi2.FMU2Slave`."""
 
     def __init__(self, name: str, fmu_path: str | Path, interface: ModelInterface,
-                 unzip_dir: str | Path):
+                 unzip_dir: str | Path, reuse: bool = False):
         from fmpy.fmi2 import FMU2Slave
 
         self.name = name
+        # reuse: free() keeps the instance and the next instantiate() is an fmi2Reset
+        # (campaigns run many runs on one instance; release() frees it for good)
+        self.reuse = reuse
         self.interface = interface
         self.fmu_path = Path(fmu_path)
         self._fmu = FMU2Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
@@ -127,6 +130,11 @@ class FmuSlave:
     # start-up ---------------------------------------------------------------
 
     def instantiate(self, logger) -> None:
+        self._logger = logger  # the current run's (a reused instance logs to its new run)
+        if self.reuse and self.state in ("instantiated", "initialized", "terminated"):
+            self._wrap("fmi2Reset", self._fmu.reset)
+            self.state = "instantiated"
+            return
         from fmpy import calloc, free
         from fmpy.fmi2 import (
             fmi2CallbackAllocateMemoryTYPE,
@@ -141,8 +149,8 @@ class FmuSlave:
         # (the scenario's component name), not from this closure.
         def _log(component, instance_name, status, category, message):
             name = (instance_name or b"").decode("utf-8", "replace") or self.name
-            logger(name, int(status), (category or b"").decode("utf-8", "replace"),
-                   (message or b"").decode("utf-8", "replace"))
+            self._logger(name, int(status), (category or b"").decode("utf-8", "replace"),
+                         (message or b"").decode("utf-8", "replace"))
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(_log)
@@ -245,6 +253,12 @@ class FmuSlave:
         # pythonfmu library (fmpy's freeInstance does dlclose) while the
         # interpreter still holds objects made through it corrupted the heap at
         # process exit in 4 of 6 CLI runs here ("corrupted double-linked list").
+        if self.reuse and self.state in ("instantiated", "initialized", "terminated"):
+            return  # kept for the next run (release() frees it)
+        self.release()
+
+    def release(self) -> None:
+        """fmi2FreeInstance, whatever ``reuse`` says."""
         if self.state in ("instantiated", "initialized", "terminated", "error"):
             self._fmu.fmi2FreeInstance(self._fmu.component)
         self.state = "freed"

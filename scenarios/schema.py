@@ -499,7 +499,9 @@ def _apply_overrides(data: dict, overrides, file: str,
     return problems
 
 
-def _schema_problems(e: ValidationError, file: str) -> list[Problem]:
+def _schema_problems(e: ValidationError, file: str, root: type[BaseModel] | None = None
+                     ) -> list[Problem]:
+    """Pydantic's errors as :class:`Problem` lines (``root``: the file's model, default Scenario)."""
     problems = []
     for err in e.errors(include_url=False):
         loc = tuple(err["loc"])
@@ -507,7 +509,7 @@ def _schema_problems(e: ValidationError, file: str) -> list[Problem]:
         typ = err["type"]
         value = err.get("input")
         if typ == "extra_forbidden":
-            allowed = _allowed_keys(loc[:-1])
+            allowed = _allowed_keys(loc[:-1], root or Scenario)
             msg = f"unknown key {loc[-1]!r}"
             close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
             if close:
@@ -526,9 +528,9 @@ def _schema_problems(e: ValidationError, file: str) -> list[Problem]:
     return problems
 
 
-def _allowed_keys(loc: tuple) -> list[str]:
-    """The keys allowed at ``loc`` (walking the pydantic models)."""
-    model: Any = Scenario
+def _allowed_keys(loc: tuple, root: type[BaseModel]) -> list[str]:
+    """The keys allowed at ``loc`` (walking the pydantic models from ``root``)."""
+    model: Any = root
     i = 0
     while i < len(loc):
         part = loc[i]

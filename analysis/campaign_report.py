@@ -1,0 +1,271 @@
+"""A campaign's figures and its one-page ``campaign.html``.
+
+Figures (``figures/*.png``): per trace signal, the median and the p5-p95
+band over time for each variant (the envelope); per metric, histograms per
+variant; the metric against its most influential factors (largest
+|Spearman|); the sensitivity ranking; for a grid over two factors, a heat
+map of each metric's median. ``campaign.html`` embeds them (base64) with the
+summary tables, so it is one self-contained file.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import sys
+from pathlib import Path
+
+import numpy as np
+
+MAX_METRIC_FIGURES = 8  # histograms/scatters for at most this many metrics
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=90, bbox_inches="tight", metadata={"Software": None})
+    _plt().close(fig)
+    tmp.replace(path)
+    return path
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def envelope_figures(plan, traces, fig_dir: Path) -> list[Path]:
+    plt = _plt()
+    if traces.num_rows == 0:
+        return []
+    t = traces.column("t").to_numpy()
+    variant = traces.column("variant").to_numpy(zero_copy_only=False).astype(str)
+    out = []
+    for s in plan.trace_signals:
+        y = traces.column(s).to_numpy()
+        fig, ax = plt.subplots(figsize=(8, 3.6))
+        for label in plan.labels:
+            sel = variant == label
+            if not sel.any():
+                continue
+            times = np.unique(t[sel])
+            lo, mid, hi = (np.empty(len(times)) for _ in range(3))
+            for k, tk in enumerate(times):
+                v = y[sel & (t == tk)]
+                v = v[np.isfinite(v)]
+                lo[k], mid[k], hi[k] = (np.percentile(v, [5, 50, 95]) if len(v)
+                                        else (np.nan,) * 3)
+            (line,) = ax.plot(times, mid, label=f"{label} median")
+            ax.fill_between(times, lo, hi, alpha=0.25, color=line.get_color(),
+                            label=f"{label} p5-p95")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(s)
+        ax.set_title(f"{s}: envelope over the runs")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+        out.append(_save(fig, fig_dir / f"envelope_{_safe(s)}.png"))
+    return out
+
+
+def metric_figures(plan, runs, summary, fig_dir: Path) -> list[Path]:
+    plt = _plt()
+    variant = runs.column("variant").to_numpy(zero_copy_only=False).astype(str)
+    status = runs.column("status").to_numpy(zero_copy_only=False).astype(str)
+    out = []
+    sampled = [f.name for f in plan.factors if not f.is_seed]
+    for m in plan.metric_names[:MAX_METRIC_FIGURES]:
+        y = runs.column(m).to_numpy().astype(float)
+        ok = np.isfinite(y) & (status == "completed")
+        if not ok.any():
+            continue
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        bins = np.histogram_bin_edges(y[ok], bins=min(30, max(5, int(ok.sum() ** 0.5))))
+        for label in plan.labels:
+            sel = ok & (variant == label)
+            if sel.any():
+                ax.hist(y[sel], bins=bins, alpha=0.5, label=label)
+        ax.set_xlabel(m)
+        ax.set_ylabel("runs")
+        ax.legend(fontsize=7)
+        ax.set_title(f"{m}: distribution per variant")
+        out.append(_save(fig, fig_dir / f"hist_{_safe(m)}.png"))
+        # the factors it depends on most
+        rho = summary["sensitivity"]["spearman"].get(plan.labels[0], {}).get(m, {})
+        top = sorted((f for f in sampled if rho.get(f) is not None),
+                     key=lambda f: -abs(rho[f]))[:3]
+        if top:
+            fig, axes = plt.subplots(1, len(top), figsize=(4 * len(top), 3.2), squeeze=False)
+            for ax, f in zip(axes[0], top, strict=True):
+                x = runs.column(f).to_numpy().astype(float)
+                for label in plan.labels:
+                    sel = ok & (variant == label)
+                    ax.scatter(x[sel], y[sel], s=8, alpha=0.6, label=label)
+                ax.set_xlabel(f"{f} (rho {rho[f]:+.2f})")
+                ax.set_ylabel(m)
+                ax.grid(True, alpha=0.3)
+            axes[0][0].legend(fontsize=7)
+            out.append(_save(fig, fig_dir / f"scatter_{_safe(m)}.png"))
+    return out
+
+
+def sensitivity_figure(plan, summary, fig_dir: Path) -> list[Path]:
+    plt = _plt()
+    label = plan.labels[0]
+    sob = summary["sensitivity"].get("sobol", {}).get(label)
+    rho = summary["sensitivity"]["spearman"].get(label, {})
+    out = []
+    for m in plan.metric_names[:MAX_METRIC_FIGURES]:
+        if sob and isinstance(sob.get(m), dict) and "error" not in sob[m]:
+            names = list(sob[m])
+            st = np.array([sob[m][n]["ST"] for n in names])
+            s1 = np.array([sob[m][n]["S1"] for n in names])
+            order = np.argsort(-st)
+            fig, ax = plt.subplots(figsize=(6, 0.4 * len(names) + 1.2))
+            yy = np.arange(len(names))
+            ax.barh(yy - 0.2, st[order], 0.4, label="total ST",
+                    xerr=[sob[m][names[i]]["ST_conf"] for i in order])
+            ax.barh(yy + 0.2, s1[order], 0.4, label="first order S1",
+                    xerr=[sob[m][names[i]]["S1_conf"] for i in order])
+            ax.set_yticks(yy, [names[i] for i in order])
+            ax.invert_yaxis()
+            ax.set_title(f"Sobol indices of {m} ({label})")
+            ax.legend(fontsize=7)
+        else:
+            r = {f: v for f, v in rho.get(m, {}).items() if v is not None}
+            if not r:
+                continue
+            names = sorted(r, key=lambda f: -abs(r[f]))[:15]
+            fig, ax = plt.subplots(figsize=(6, 0.35 * len(names) + 1.2))
+            ax.barh(range(len(names)), [r[n] for n in names])
+            ax.set_yticks(range(len(names)), names)
+            ax.invert_yaxis()
+            ax.axvline(0, color="k", lw=0.5)
+            ax.set_xlabel("Spearman rank correlation")
+            ax.set_title(f"what {m} depends on ({label})")
+        out.append(_save(fig, fig_dir / f"sensitivity_{_safe(m)}.png"))
+    return out
+
+
+def heatmap_figures(plan, runs, fig_dir: Path) -> list[Path]:
+    """For a grid over exactly two sampled factors: the median of each metric per cell."""
+    sampled = [f for f in plan.factors if not f.is_seed]
+    if plan.campaign.sampler != "grid" or len(sampled) != 2:
+        return []
+    plt = _plt()
+    fx, fy = sampled
+    x = runs.column(fx.name).to_numpy().astype(float)
+    y = runs.column(fy.name).to_numpy().astype(float)
+    variant = runs.column("variant").to_numpy(zero_copy_only=False).astype(str)
+    xs, ys = np.unique(x), np.unique(y)
+    out = []
+    for label in plan.labels:
+        for m in plan.metric_names[:MAX_METRIC_FIGURES]:
+            z = runs.column(m).to_numpy().astype(float)
+            grid = np.full((len(ys), len(xs)), np.nan)
+            for i, yv in enumerate(ys):
+                for j, xv in enumerate(xs):
+                    v = z[(x == xv) & (y == yv) & (variant == label)]
+                    v = v[np.isfinite(v)]
+                    if len(v):
+                        grid[i, j] = np.median(v)
+            fig, ax = plt.subplots(figsize=(1.0 * len(xs) + 2.5, 0.6 * len(ys) + 1.8))
+            im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis_r")
+            ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+            ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+            ax.set_xlabel(fx.name)
+            ax.set_ylabel(fy.name)
+            for i in range(len(ys)):
+                for j in range(len(xs)):
+                    if np.isfinite(grid[i, j]):
+                        ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center",
+                                fontsize=7, color="w")
+            fig.colorbar(im, ax=ax, label=m)
+            ax.set_title(f"{m} ({label})")
+            out.append(_save(fig, fig_dir / f"heatmap_{_safe(label)}_{_safe(m)}.png"))
+    return out
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "&mdash;"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return html.escape(str(v))
+
+
+def build_html(plan, summary, figures: list[Path]) -> str:
+    out = ["<!doctype html><html><head><meta charset='utf-8'>",
+           f"<title>campaign {html.escape(plan.name)}</title><style>",
+           "body{font-family:sans-serif;margin:2em;max-width:1300px}",
+           "table{border-collapse:collapse;margin:1em 0}",
+           "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right;font-size:90%}",
+           "th:first-child,td:first-child{text-align:left}",
+           "img{max-width:48%;margin:4px;border:1px solid #eee}</style></head><body>",
+           f"<h1>campaign {html.escape(plan.name)}</h1>",
+           f"<p>{html.escape(plan.campaign.description)}</p>",
+           f"<p>{plan.n_runs} samples ({plan.campaign.sampler}, seed {plan.campaign.seed}) x "
+           f"{len(plan.labels)} variants; factors: "
+           f"{html.escape(', '.join(f.name for f in plan.factors)) or 'none'}</p>"]
+    out.append("<h2>Variants</h2><table><tr><th>variant</th><th>runs</th><th>completed</th>"
+               "<th>failure rate</th><th>pass rate</th></tr>")
+    for label, v in summary["variants"].items():
+        out.append(f"<tr><td>{html.escape(label)}</td><td>{v['n']}</td><td>{v['completed']}"
+                   f"</td><td>{_fmt(v['failure_rate'])}</td><td>{_fmt(v['pass_rate'])}</td>"
+                   "</tr>")
+    out.append("</table><h2>Metrics</h2><table><tr><th>metric</th><th>variant</th>"
+               "<th>mean</th><th>std</th><th>p5</th><th>p50</th><th>p95</th><th>min (run)</th>"
+               "<th>max (run)</th><th>missing</th></tr>")
+    for m in plan.metric_names:
+        for label, v in summary["variants"].items():
+            d = v["metrics"][m]
+            out.append(f"<tr><td>{html.escape(m)}</td><td>{html.escape(label)}</td>"
+                       + "".join(f"<td>{_fmt(d[k])}</td>" for k in ("mean", "std", "p5", "p50",
+                                                                     "p95"))
+                       + f"<td>{_fmt(d['min'])} ({_fmt(d['min_run'])})</td>"
+                       f"<td>{_fmt(d['max'])} ({_fmt(d['max_run'])})</td>"
+                       f"<td>{d['missing']}</td></tr>")
+    out.append("</table>")
+    if summary["pairs"]:
+        out.append("<h2>Paired differences (same samples)</h2><table><tr><th>metric</th>"
+                   "<th>a - b</th><th>n</th><th>mean</th><th>95 % interval</th>"
+                   "<th>a better in</th></tr>")
+        for p in summary["pairs"]:
+            for m, d in p["metrics"].items():
+                lo, hi = d["ci95"]
+                out.append(f"<tr><td>{html.escape(m)}</td><td>{html.escape(p['a'])} - "
+                           f"{html.escape(p['b'])}</td><td>{d['n']}</td>"
+                           f"<td>{_fmt(d['mean_diff'])}</td><td>[{_fmt(lo)}, {_fmt(hi)}]</td>"
+                           f"<td>{_fmt(d['win_rate'])}</td></tr>")
+        out.append("</table>")
+    out.append("<h2>Figures</h2>")
+    for f in figures:
+        data = base64.b64encode(f.read_bytes()).decode()
+        out.append(f"<img alt='{html.escape(f.stem)}' src='data:image/png;base64,{data}'>")
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def write_report(plan, out: Path, runs, summary, stream=None) -> Path:
+    """Draw the figures into ``out/figures`` and write ``out/campaign.html``."""
+    import pyarrow.parquet as pq
+
+    stream = stream or sys.stderr
+    fig_dir = out / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    print(f"campaign {plan.name}: drawing the figures into {fig_dir}", file=stream, flush=True)
+    traces = pq.read_table(out / "traces.parquet")
+    figures = (envelope_figures(plan, traces, fig_dir) + heatmap_figures(plan, runs, fig_dir)
+               + metric_figures(plan, runs, summary, fig_dir)
+               + sensitivity_figure(plan, summary, fig_dir))
+    page = out / "campaign.html"
+    tmp = out / ".campaign.html.tmp"
+    tmp.write_text(build_html(plan, summary, figures), encoding="utf-8")
+    tmp.replace(page)
+    return page

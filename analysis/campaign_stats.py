@@ -1,0 +1,166 @@
+"""Campaign statistics: per-variant summaries, paired comparisons, sensitivity.
+
+Conventions (docs/campaigns.md):
+
+- Percentiles are numpy's default (linear interpolation between order
+  statistics) over the runs that completed with a finite value; ``missing``
+  counts the others (a settling time that never came, a failed run).
+- Paired differences use common random numbers: variant a minus variant b
+  on the same sample, over the samples where both are finite; the 95 %
+  interval is Student's t on the differences. ``win_rate`` is the share of
+  samples where a is better (lower, unless the metric is listed in
+  ``metrics.higher_is_better``), ties counting one half.
+- Sensitivity: Spearman's rank correlation of each metric with each factor
+  (per variant, completed runs); with the sobol sampler, SALib's first-order
+  and total indices with 95 % bootstrap intervals (seeded by the campaign
+  seed, so repeatable).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+
+def _clean(x):
+    """JSON-safe: numpy scalars to floats, NaN and inf to null."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def describe(values: np.ndarray, runs: np.ndarray) -> dict:
+    """mean, std, p5/p50/p95, min/max with the run that gave them, over finite values."""
+    ok = np.isfinite(values)
+    v, r = values[ok], runs[ok]
+    out = {"n": int(ok.sum()), "missing": int((~ok).sum())}
+    if not len(v):
+        return out | {k: None for k in ("mean", "std", "p5", "p50", "p95", "min", "min_run",
+                                        "max", "max_run")}
+    p5, p50, p95 = np.percentile(v, [5, 50, 95])
+    i_min, i_max = int(np.argmin(v)), int(np.argmax(v))
+    return out | {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1
+                  else 0.0, "p5": float(p5), "p50": float(p50), "p95": float(p95),
+                  "min": float(v[i_min]), "min_run": int(r[i_min]),
+                  "max": float(v[i_max]), "max_run": int(r[i_max])}
+
+
+def paired(a: np.ndarray, b: np.ndarray, lower_is_better: bool = True) -> dict:
+    """Paired difference a - b over the samples where both are finite."""
+    from scipy import stats
+
+    ok = np.isfinite(a) & np.isfinite(b)
+    d = a[ok] - b[ok]
+    n = int(ok.sum())
+    if n == 0:
+        return {"n": 0, "mean_diff": None, "ci95": [None, None], "win_rate": None}
+    mean = float(np.mean(d))
+    if n > 1:
+        half = float(stats.t.ppf(0.975, n - 1) * np.std(d, ddof=1) / math.sqrt(n))
+    else:
+        half = math.inf
+    better = d < 0 if lower_is_better else d > 0
+    win = (np.sum(better) + 0.5 * np.sum(d == 0)) / n
+    return {"n": n, "mean_diff": mean, "ci95": [mean - half, mean + half],
+            "win_rate": float(win)}
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float | None:
+    from scipy import stats
+
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
+        return None
+    return float(stats.spearmanr(x[ok], y[ok]).statistic)
+
+
+def sobol_indices(plan, y: np.ndarray) -> dict:
+    """SALib's S1 and ST (95 % intervals) of one metric over the Saltelli design."""
+    from SALib.analyze import sobol as salib_sobol
+
+    from remus_cosim.runner.sampling import sobol_problem
+
+    names = [f.name for f in plan.factors if not f.is_seed]
+    if not np.all(np.isfinite(y)):
+        bad = int((~np.isfinite(y)).sum())
+        return {"error": f"{bad} runs without a finite value; Sobol indices need every run"}
+    res = salib_sobol.analyze(sobol_problem(names), y, calc_second_order=False,
+                              conf_level=0.95, num_resamples=200, seed=plan.campaign.seed,
+                              print_to_console=False)
+    return {n: {"S1": float(res["S1"][i]), "S1_conf": float(res["S1_conf"][i]),
+                "ST": float(res["ST"][i]), "ST_conf": float(res["ST_conf"][i])}
+            for i, n in enumerate(names)}
+
+
+def summarize(plan, runs) -> dict:
+    """summary.json's content from the runs table (a pyarrow Table)."""
+    cols = {name: runs.column(name).to_numpy(zero_copy_only=False) for name in runs.column_names}
+    labels = list(plan.labels)
+    variant = cols["variant"].astype(str)
+    run = cols["run"].astype(np.int64)
+    status = cols["status"].astype(str)
+    higher = set(plan.campaign.metrics.higher_is_better)
+    sampled = [f for f in plan.factors if not f.is_seed]
+    out: dict = {"campaign": plan.name, "runs": plan.n_runs, "variants": {}, "pairs": [],
+                 "sensitivity": {"spearman": {}}}
+    by_variant: dict[str, dict[str, np.ndarray]] = {}
+    for label in labels:
+        sel = variant == label
+        order = np.argsort(run[sel], kind="stable")
+        r = run[sel][order]
+        st = status[sel][order]
+        vals = {m: cols[m][sel][order].astype(float) for m in plan.metric_names}
+        # metrics of runs that did not complete do not count as values
+        for m in vals:
+            vals[m][st != "completed"] = np.nan
+        by_variant[label] = {"run": r, **vals}
+        n = int(sel.sum())
+        entry = {"n": n, "completed": int((st == "completed").sum()),
+                 "failure_rate": float((st != "completed").mean()) if n else None,
+                 "statuses": {s: int((st == s).sum()) for s in sorted(set(st))},
+                 "pass_rate": None, "metrics": {}}
+        if "pass" in cols:
+            entry["pass_rate"] = float(cols["pass"][sel].astype(bool).mean()) if n else None
+        for m in plan.metric_names:
+            entry["metrics"][m] = describe(vals[m], r)
+        out["variants"][label] = entry
+        # sensitivity: rank correlation with each sampled factor
+        fac = {f.name: cols[f.name][sel][order].astype(float) for f in sampled}
+        out["sensitivity"]["spearman"][label] = {
+            m: {f: spearman(fac[f], vals[m]) for f in fac} for m in plan.metric_names}
+    for i, a in enumerate(labels):
+        for b in labels[i + 1:]:
+            A, B = by_variant[a], by_variant[b]
+            common = np.intersect1d(A["run"], B["run"])
+            ia = np.searchsorted(A["run"], common)
+            ib = np.searchsorted(B["run"], common)
+            out["pairs"].append({"a": a, "b": b, "difference": "a - b", "metrics": {
+                m: paired(A[m][ia], B[m][ib], lower_is_better=m not in higher)
+                for m in plan.metric_names}})
+    if plan.campaign.sampler == "sobol":
+        out["sensitivity"]["sobol"] = {}
+        for label in labels:
+            V = by_variant[label]
+            if len(V["run"]) != plan.n_runs:
+                out["sensitivity"]["sobol"][label] = {
+                    "error": f"{len(V['run'])} of {plan.n_runs} runs done"}
+                continue
+            out["sensitivity"]["sobol"][label] = {m: sobol_indices(plan, V[m])
+                                                  for m in plan.metric_names}
+    return _clean(out)
+
+
+def write_summary(path: Path, summary: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    os.replace(tmp, path)
