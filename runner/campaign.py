@@ -286,46 +286,55 @@ def run_campaign(plan: CampaignPlan, out: str | Path, *, workers: int | None = N
     stream = stream or sys.stderr
     workers = workers or os.cpu_count() or 1
     store = CampaignStore(out, plan, resume=resume, force=force)
+    try:
+        return _run(plan, store, Path(out), workers, scheduler, security, save_runs, report,
+                    progress, stream)
+    finally:
+        store.close()
+
+
+def _run(plan, store, out, workers, scheduler, security, save_runs, report, progress,
+         stream) -> dict:
+    import json
+
     key = store.fingerprint
     t0 = time.perf_counter()
     executor = None
     status = "running"
+    done = store.done()
+    total = plan.n_runs * len(plan.labels)
+    store.write_meta("running", done=len(done), executor=_executor_name(scheduler, workers))
+    bar = Progress(total, len(done), plan.name, stream, quiet=not progress)
     try:
-        done = store.done()
-        total = plan.n_runs * len(plan.labels)
-        store.write_meta("running", done=len(done), executor=_executor_name(scheduler, workers))
-        bar = Progress(total, len(done), plan.name, stream, quiet=not progress)
-        todo = _pairs(plan, done)
         with _Stop() as stop:
             if len(done) < total:
                 executor = (LocalPool(plan, key, workers) if scheduler is None
                             else DaskPool(plan, key, scheduler, workers, security))
-                status = _drive(executor, todo, store, bar, stop, save_runs)
+                status = _drive(executor, _pairs(plan, done), store, bar, stop, save_runs)
             else:
                 status = "completed"
-        bar.close()
     finally:
+        bar.close()
         if executor is not None:
             executor.close(cancel=status != "completed")
+        if status == "running":  # an exception: say so, keep what is committed
+            store.write_meta("failed", done=len(store.done()),
+                             executor=_executor_name(scheduler, workers))
     runs, _traces = store.write_tables()
     n_done = runs.num_rows
-    summary = None
     if n_done:
         from remus_cosim.analysis.campaign_stats import summarize, write_summary
 
         summary = summarize(plan, runs)
-        write_summary(Path(out) / "summary.json", summary)
+        write_summary(out / "summary.json", summary)
         if report:
             from remus_cosim.analysis.campaign_report import write_report
 
-            write_report(plan, Path(out), runs, summary, stream=stream)
+            write_report(plan, out, runs, summary, stream=stream)
     final = "completed" if n_done == total and status == "completed" else status
     store.write_meta(final, done=n_done, wall_time_s=time.perf_counter() - t0,
                      executor=_executor_name(scheduler, workers))
-    store.close()
-    import json
-
-    return json.loads((Path(out) / "campaign.json").read_text())
+    return json.loads((out / "campaign.json").read_text())
 
 
 def _executor_name(scheduler, workers) -> str:

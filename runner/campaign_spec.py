@@ -190,9 +190,9 @@ class Factor:
     name: str
     spec: Any  # a Distribution model or a tuple of levels
     component: str | None = None
-    variable: str | None = None  # the FMU's scalar variable
+    variables: tuple[str, ...] = ()  # the FMU's scalar variables (a vector: every element)
     vtype: str = "Real"
-    nominal: float | None = None  # for scale = true
+    nominal: tuple[float, ...] | None = None  # per element, for scale = true
 
     @property
     def is_seed(self) -> bool:
@@ -472,14 +472,24 @@ def _bind_variants(c: Campaign, base: Path, fmu_dir, file: str, add
             bad_keys = True
     if bad_keys:
         return [], {}
+    def report(where: str, e: ScenarioError, extra: str = "") -> None:
+        for p in e.problems:
+            add(where, f"{Path(p.file).name}: {p.path}: {p.message}{extra}" if p.path
+                else f"{Path(p.file).name}: {p.message}{extra}")
+
+    try:  # the base with the campaign's own overrides first: its problems once, not per variant
+        base_sc = load_scenario(base, overrides=list(c.set), fmu_dir=fmu_dir)
+    except ScenarioError as e:
+        report("base", e, f" (with set = {list(c.set)})" if c.set else "")
+        return [], {}
     for label, sets in _variant_overrides(c):
+        if not sets:
+            out.append(_variant_plan(label, sets, base_sc, fmu_paths))
+            continue
         try:
             sc = load_scenario(base, overrides=[*c.set, *sets], fmu_dir=fmu_dir)
         except ScenarioError as e:
-            where = f"variants ({label})" if sets else "base"
-            for p in e.problems:
-                add(where, f"{Path(p.file).name}: {p.path}: {p.message}" if p.path
-                    else f"{Path(p.file).name}: {p.message}")
+            report(f"variants ({label})", e)
             continue
         out.append(_variant_plan(label, sets, sc, fmu_paths))
     return out, fmu_paths
@@ -552,13 +562,15 @@ def _scenario_factors(c: Campaign, variants: list[VariantPlan], add) -> list[Fac
 
 def _bind_factor(key: str, name: str, spec: Any, variants: list[VariantPlan], add
                  ) -> Factor | None:
+    """Check a factor against every variant; a vector name sets all its elements."""
     m = _FACTOR_RE.match(name)
     if not m:
         add(key, f"{name!r} is not component.variable (e.g. current.speed, plant.eta0[3])")
         return None
     comp, var = m.group(1), m.group(2)
-    nominal = None
+    nominal: tuple[float, ...] | None = None
     vtype = "Real"
+    scalars: tuple[str, ...] = ()
     for v in variants:
         iface = v.interfaces.get(comp)
         where = f" in variant {v.label!r}" if len(variants) > 1 else ""
@@ -566,46 +578,54 @@ def _bind_factor(key: str, name: str, spec: Any, variants: list[VariantPlan], ad
             add(key, f"unknown component {comp!r}{where}; components are: "
                      f"{', '.join(v.interfaces)}")
             return None
-        fv = iface.variables.get(var)
-        if fv is None:
+        names = tuple(iface.expand(var))
+        if not names:
             add(key, f"{comp} ({iface.model_name}) has no scalar variable {var!r}{where}"
                      f"{_vector_hint(iface, var)}")
             return None
-        if fv.causality != "parameter" and fv.causality != "input":
-            add(key, f"{comp}.{var} is an {fv.causality}; factors set parameters or inputs")
+        if scalars and names != scalars:
+            add(key, f"{comp}.{var} has other elements in variant {v.label!r}")
             return None
-        if any(c.dst == comp and c.dst_var == var for c in v.connections):
-            add(key, f"{comp}.{var} is fed by a connection{where}; a factor would be "
-                     "overwritten at the first step")
-            return None
-        if fv.type not in ("Real", "Integer", "Boolean"):
-            add(key, f"{comp}.{var} is of type {fv.type}; a factor samples Real, Integer or "
-                     "Boolean variables (alternatives of other types go to [variants])")
-            return None
-        vtype = fv.type
-        if isinstance(spec, Seed) and fv.type != "Integer":
-            add(key, f"a seed factor needs an Integer variable; {comp}.{var} is {fv.type}")
-            return None
-        base_value = v.starts.get(comp, {}).get(var, fv.start)
-        if getattr(spec, "scale", False):
-            try:
-                nv = float(base_value)
-            except (TypeError, ValueError):
-                add(key, f"{comp}.{var} has no numeric nominal value to scale")
+        scalars = names
+        nominals = []
+        for n in names:
+            fv = iface.variables[n]
+            if fv.causality not in ("parameter", "input"):
+                add(key, f"{comp}.{n} is an {fv.causality}; factors set parameters or inputs")
                 return None
-            if nominal is not None and nv != nominal:
+            if any(c.dst == comp and c.dst_var == n for c in v.connections):
+                add(key, f"{comp}.{n} is fed by a connection{where}; a factor would be "
+                         "overwritten at the first step")
+                return None
+            if fv.type not in ("Real", "Integer", "Boolean"):
+                add(key, f"{comp}.{n} is of type {fv.type}; a factor samples Real, Integer or "
+                         "Boolean variables (alternatives of other types go to [variants])")
+                return None
+            vtype = fv.type
+            if isinstance(spec, Seed) and fv.type != "Integer":
+                add(key, f"a seed factor needs an Integer variable; {comp}.{n} is {fv.type}")
+                return None
+            if getattr(spec, "scale", False):
+                try:
+                    nominals.append(float(v.starts.get(comp, {}).get(n, fv.start)))
+                except (TypeError, ValueError):
+                    add(key, f"{comp}.{n} has no numeric nominal value to scale")
+                    return None
+            _check_range(key, comp, n, fv, spec, nominals[-1] if nominals else None, add)
+        if nominals:
+            if nominal is not None and tuple(nominals) != nominal:
                 add(key, f"{comp}.{var}: the variants have different nominal values "
-                         f"({nominal!r}, {nv!r}); scale = true needs one")
+                         f"({nominal!r}, {tuple(nominals)!r}); scale = true needs one")
                 return None
-            nominal = nv
-        _check_range(key, comp, var, fv, spec, nominal, add)
-    return Factor(name, spec, comp, var, vtype, nominal)
+            nominal = tuple(nominals)
+    return Factor(name, spec, comp, scalars, vtype, nominal)
 
 
 def _vector_hint(iface: ModelInterface, var: str) -> str:
-    elems = iface.expand(var)
+    base = var.split("[", 1)[0]
+    elems = iface.expand(base)
     if len(elems) > 1:
-        return f" (it is a vector: name one element, {elems[0]} .. {elems[-1]})"
+        return f" ({base} has the elements {elems[0]} .. {elems[-1]})"
     return ""
 
 

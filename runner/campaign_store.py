@@ -53,7 +53,12 @@ class CampaignStore:
         self.plan = plan
         self.fingerprint = plan.fingerprint()
         self._lock_fd: int | None = None
-        self._prepare(resume, force)
+        self._journal = None
+        try:
+            self._prepare(resume, force)
+        except BaseException:
+            self.close()  # the lock goes with the refusal
+            raise
         self._journal = open(self.out / JOURNAL, "a", encoding="utf-8")  # noqa: SIM115
 
     # ------------------------------------------------------------------ folder policy
@@ -160,8 +165,9 @@ class CampaignStore:
         _atomic_write(self.out / META, (json.dumps(meta, indent=2) + "\n").encode())
 
     def close(self) -> None:
-        with contextlib.suppress(OSError):
-            self._journal.close()
+        if self._journal is not None:
+            with contextlib.suppress(OSError):
+                self._journal.close()
         if self._lock_fd is not None:
             os.close(self._lock_fd)
             self._lock_fd = None

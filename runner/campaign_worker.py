@@ -89,25 +89,17 @@ class WorkerState:
         self.fmuset.close()
 
     # ------------------------------------------------------------------ one run
-    def factor_values(self, run: int) -> dict[str, Any]:
-        out = {}
-        for j, f in enumerate(self.plan.factors):
-            x = float(self.plan.design[run, j])
-            out[f.name] = x
-        return out
-
     def _starts(self, v: VariantPlan, run: int) -> dict[str, dict[str, Any]]:
         starts = {c: dict(d) for c, d in v.starts.items()}
         for j, f in enumerate(self.plan.factors):
             x = float(self.plan.design[run, j])
-            if getattr(f.spec, "scale", False):
-                x = f.nominal * x
-            value: Any = x
-            if f.vtype == "Integer":
-                value = int(round(x))
-            elif f.vtype == "Boolean":
-                value = bool(x)
-            starts.setdefault(f.component, {})[f.variable] = value
+            for k, n in enumerate(f.variables):
+                value: Any = x * f.nominal[k] if f.nominal is not None else x
+                if f.vtype == "Integer":
+                    value = int(round(value))
+                elif f.vtype == "Boolean":
+                    value = bool(value)
+                starts.setdefault(f.component, {})[n] = value
         return starts
 
     def run_pair(self, run: int, vi: int, keep_result: bool = False) -> dict:
@@ -153,7 +145,10 @@ class WorkerState:
         elif result.status == "interrupted":
             raise KeyboardInterrupt  # a worker stopped by a signal: this run is not done
         elif result.status != "completed":
-            row["status"], row["reason"] = "failed", result.message
+            # the FMU's own words (its log) say why; the master's message says where
+            said = [ln for ln in result.log if not ln.startswith("[ok]")][-2:]
+            row["status"] = "failed"
+            row["reason"] = "; ".join([result.message, *said])
         if result.n_rows > 1 and row["status"] == "completed":
             from remus_cosim.analysis.metrics import compute_metrics
 

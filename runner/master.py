@@ -104,6 +104,9 @@ class FmiStatusError(RuntimeError):
         super().__init__(f"{call} returned fmi2Status {status} ({label})")
 
 
+_CURRENT_LOGGER: list[Callable[[str, int, str, str], None]] = [lambda *a: None]
+
+
 class FmuSlave:
     """One FMU instance on fmpy's low-level :class:`fmpy.fmi2.FMU2Slave`."""
 
@@ -130,7 +133,10 @@ class FmuSlave:
     # start-up ---------------------------------------------------------------
 
     def instantiate(self, logger) -> None:
-        self._logger = logger  # the current run's (a reused instance logs to its new run)
+        # fmpy's native proxy calls one Python logger for the whole process (the last one
+        # registered), so every instance logs to the run being set up now, whichever
+        # instance registered last (with reuse, that may be one of an earlier run)
+        _CURRENT_LOGGER[0] = logger
         if self.reuse and self.state in ("instantiated", "initialized", "terminated"):
             self._wrap("fmi2Reset", self._fmu.reset)
             self.state = "instantiated"
@@ -149,8 +155,8 @@ class FmuSlave:
         # (the scenario's component name), not from this closure.
         def _log(component, instance_name, status, category, message):
             name = (instance_name or b"").decode("utf-8", "replace") or self.name
-            self._logger(name, int(status), (category or b"").decode("utf-8", "replace"),
-                         (message or b"").decode("utf-8", "replace"))
+            _CURRENT_LOGGER[0](name, int(status), (category or b"").decode("utf-8", "replace"),
+                               (message or b"").decode("utf-8", "replace"))
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(_log)

@@ -501,7 +501,7 @@ def _apply_overrides(data: dict, overrides, file: str,
 
 def _schema_problems(e: ValidationError, file: str, root: type[BaseModel] | None = None
                      ) -> list[Problem]:
-    """Pydantic's errors as :class:`Problem` lines (``root``: the file's model, default Scenario)."""
+    """Pydantic's errors as Problem lines (``root``: the file's model; default Scenario)."""
     problems = []
     for err in e.errors(include_url=False):
         loc = tuple(err["loc"])

@@ -23,7 +23,8 @@ def test_wheel_exposes_only_the_remus_cosim_package(tmp_path):
     # every folder is there, with its data files
     for rel in ("plant/remus6dof.py", "plant/data/prestero2001.toml", "controller/rbf_smc.py",
                 "fmus/models/rbf_smc.py", "scenarios/schema.py", "scenarios/paper_steering.toml",
-                "scenarios/reference/paper_steering.csv", "runner/master.py", "runner/cli.py",
+                "scenarios/reference/paper_steering.csv", "scenarios/campaigns/plants_mc.toml",
+                "runner/master.py", "runner/cli.py", "runner/campaign.py",
                 "analysis/metrics.py"):
         assert f"remus_cosim/{rel}" in names, rel
     (top_level,) = [n for n in names if n.endswith(".dist-info/top_level.txt")]

@@ -1,0 +1,222 @@
+"""Campaigns with the real FMUs: reuse, the local pool, failures, timeouts, kill and resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from campaign_cases import SHORT, write_campaign
+
+from remus_cosim.fmus.testing import built_fmus
+from remus_cosim.runner.campaign import run_campaign
+from remus_cosim.runner.campaign_spec import load_campaign
+from remus_cosim.runner.campaign_store import StoreError
+from remus_cosim.runner.campaign_worker import WorkerState
+from remus_cosim.runner.cli import main
+
+pytestmark = [pytest.mark.fmu, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    return next(iter(built_fmus(tmp_path_factory.mktemp("fmus")).values())).parent
+
+
+@pytest.fixture(scope="module")
+def reference(fmu_dir, tmp_path_factory):
+    """The short campaign, uninterrupted, on the local pool with 2 workers."""
+    d = tmp_path_factory.mktemp("campaign")
+    plan = load_campaign(write_campaign(d), fmu_dir=fmu_dir)
+    meta = run_campaign(plan, d / "out", workers=2, progress=False)
+    assert meta["status"] == "completed"
+    return d / "out"
+
+
+def test_reused_instances_give_the_runs_of_fresh_ones(fmu_dir, tmp_path):
+    plan = load_campaign(write_campaign(tmp_path, runs=3), fmu_dir=fmu_dir)
+    files = dict(plan.fmu_paths)
+    fresh = WorkerState(plan, files)
+    try:
+        alone = fresh.run_pair(2, 1)
+    finally:
+        fresh.close()
+    reused = WorkerState(plan, files)
+    try:
+        for run, vi in ((0, 0), (0, 1), (1, 1)):
+            reused.run_pair(run, vi)
+        slave_ids = [id(s) for s in reused.slaves(1)]
+        after = reused.run_pair(2, 1)
+        assert [id(s) for s in reused.slaves(1)] == slave_ids  # the same instances
+    finally:
+        reused.close()
+    assert alone["status"] == after["status"] == "completed"
+    assert alone["metrics"] == after["metrics"]  # bit for bit
+    assert alone["trace"] == after["trace"]
+    assert np.isfinite(alone["metrics"]).all()
+
+
+def test_results_files_and_their_content(reference):
+    runs = pq.read_table(reference / "runs.parquet")
+    assert runs.num_rows == 12
+    assert runs.column("run").to_pylist() == [i // 2 for i in range(12)]
+    assert runs.column("variant").to_pylist() == ["RbfSmcController", "PidController"] * 6
+    assert set(runs.column("status").to_pylist()) == {"completed"}
+    for name in ("current.speed", "current.seed", "plant.X_udot", "errors.depth.rms_all",
+                 "pass"):
+        assert name in runs.column_names, name
+    # common random numbers: both variants of a run saw the same sample
+    speed = runs.column("current.speed").to_pylist()
+    assert speed[0::2] == speed[1::2]
+    traces = pq.read_table(reference / "traces.parquet")
+    assert traces.num_rows == 12 * 9  # t = 0, 0.5, ..., 4.0
+    summary = json.loads((reference / "summary.json").read_text())
+    pair = summary["pairs"][0]
+    assert (pair["a"], pair["b"]) == ("RbfSmcController", "PidController")
+    assert pair["metrics"]["errors.depth.rms_all"]["n"] == 6
+    assert summary["variants"]["PidController"]["pass_rate"] is not None
+    meta = json.loads((reference / "campaign.json").read_text())
+    assert meta["status"] == "completed" and meta["done"] == 12
+    html = (reference / "campaign.html").read_text()
+    assert "Paired differences" in html and "data:image/png;base64" in html
+    assert list((reference / "figures").glob("envelope_*.png"))
+
+
+def test_dask_local_cluster_gives_the_same_bytes(fmu_dir, reference, tmp_path):
+    plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
+    meta = run_campaign(plan, tmp_path / "out", workers=2, scheduler="local", progress=False,
+                        report=False)
+    assert meta["status"] == "completed"
+    for name in ("runs.parquet", "traces.parquet", "summary.json"):
+        assert (tmp_path / "out" / name).read_bytes() == (reference / name).read_bytes(), name
+
+
+def test_one_worker_gives_the_same_bytes(fmu_dir, reference, tmp_path):
+    plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
+    run_campaign(plan, tmp_path / "out", workers=1, progress=False, report=False)
+    assert (tmp_path / "out" / "runs.parquet").read_bytes() == \
+        (reference / "runs.parquet").read_bytes()
+
+
+def test_sigkill_then_resume_equals_an_uninterrupted_campaign(fmu_dir, reference, tmp_path):
+    path = write_campaign(tmp_path)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "remus_cosim.runner.cli", "campaign", str(path), "--out",
+           str(out), "--fmu-dir", str(fmu_dir), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    journal = out / "journal.jsonl"
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            if journal.exists() and journal.read_bytes().count(b"\n") >= 4:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.communicate()[1].decode()[-2000:]
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the client and its workers
+        proc.wait(timeout=60)
+    lines = journal.read_bytes().count(b"\n")
+    assert 4 <= lines < 12
+    assert json.loads((out / "campaign.json").read_text())["status"] == "running"
+    assert main(["campaign", str(path), "--out", str(out), "--fmu-dir", str(fmu_dir),
+                 "--resume", "--quiet", "--workers", "2"]) == 0
+    assert journal.read_bytes().count(b"\n") == 12  # nothing finished was run again
+    for name in ("runs.parquet", "traces.parquet", "summary.json"):
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+
+
+def test_sigterm_stops_cleanly_and_says_how_to_resume(fmu_dir, tmp_path):
+    path = write_campaign(tmp_path, runs=40)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "remus_cosim.runner.cli", "campaign",
+                             str(path), "--out", str(out), "--fmu-dir", str(fmu_dir),
+                             "--workers", "2", "--quiet", "--no-report"],
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        journal = out / "journal.jsonl"
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            if journal.exists() and journal.read_bytes().count(b"\n") >= 2:
+                break
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "--resume" in err and "Traceback" not in err
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["status"] == "interrupted" and 2 <= meta["done"] < 80
+    assert pq.read_table(out / "runs.parquet").num_rows == meta["done"]  # readable, partial
+
+
+def test_failures_and_timeouts_are_recorded_and_the_campaign_goes_on(fmu_dir, tmp_path):
+    text = SHORT.format(runs=4, sampler="random").replace(
+        '"current.seed" = { dist = "seed" }',
+        '"current.seed" = { dist = "seed" }\n"plant.divergence_limit" = [1000.0, 0.5]')
+    plan = load_campaign(write_campaign(tmp_path, text), fmu_dir=fmu_dir)
+    run_campaign(plan, tmp_path / "out", workers=2, progress=False, report=False)
+    runs = pq.read_table(tmp_path / "out" / "runs.parquet").to_pylist()
+    by_limit = {}
+    for r in runs:
+        by_limit.setdefault(r["plant.divergence_limit"], set()).add(r["status"])
+    assert by_limit[1000.0] == {"completed"}
+    assert by_limit[0.5] == {"failed"}  # |nu[1]| = 1.5 m/s > 0.5 at once
+    failed = [r for r in runs if r["status"] == "failed"]
+    assert all("divergence_limit" in r["reason"] for r in failed)
+    assert all(np.isnan(r["errors.depth.rms_all"]) for r in failed)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    n_failed = sum(1 for r in runs
+                   if r["variant"] == "PidController" and r["status"] != "completed")
+    assert summary["variants"]["PidController"]["failure_rate"] == n_failed / 4
+
+    slow = SHORT.format(runs=2, sampler="random").replace("seed = 11", "seed = 11\ntimeout = 1e-4")
+    plan = load_campaign(write_campaign(tmp_path, slow, name="slow"), fmu_dir=fmu_dir)
+    run_campaign(plan, tmp_path / "slow", workers=1, progress=False, report=False)
+    rows = pq.read_table(tmp_path / "slow" / "runs.parquet").to_pylist()
+    assert {r["status"] for r in rows} == {"timeout"}
+    assert all("wall-clock limit" in r["reason"] for r in rows)
+
+
+def test_output_folder_policy(fmu_dir, reference, tmp_path, capsys):
+    path = write_campaign(tmp_path, runs=2)
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "something.txt").write_text("keep me")
+    args = ["campaign", str(path), "--fmu-dir", str(fmu_dir), "--quiet", "--no-report"]
+    assert main([*args, "--out", str(busy)]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert (busy / "something.txt").exists()
+    # resuming another campaign's folder is refused: the fingerprints differ
+    assert main([*args, "--out", str(reference), "--resume"]) == 2
+    assert "resume needs the same campaign" in capsys.readouterr().err
+    assert main([*args, "--out", str(tmp_path / "nothing"), "--resume"]) == 2
+    assert "nothing to resume" in capsys.readouterr().err
+    afile = tmp_path / "a_file"
+    afile.write_text("")
+    assert main([*args, "--out", str(afile)]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    assert main([*args, "--out", str(busy), "--force"]) == 0
+    assert not (busy / "something.txt").exists()
+    assert pq.read_table(busy / "runs.parquet").num_rows == 4
+
+
+def test_a_locked_folder_is_refused(fmu_dir, tmp_path):
+    from remus_cosim.runner.campaign_store import CampaignStore
+
+    plan = load_campaign(write_campaign(tmp_path, runs=2), fmu_dir=fmu_dir)
+    first = CampaignStore(tmp_path / "out", plan)
+    try:
+        with pytest.raises(StoreError, match="another campaign is writing there"):
+            CampaignStore(tmp_path / "out", plan, resume=True)
+    finally:
+        first.close()

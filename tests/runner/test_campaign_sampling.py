@@ -1,0 +1,113 @@
+"""Samplers, statistics and the Sobol path, without FMUs (function campaigns and pure math)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from remus_cosim.analysis.campaign_stats import describe, paired
+from remus_cosim.runner.campaign import run_campaign
+from remus_cosim.runner.campaign_spec import load_campaign
+from remus_cosim.runner.testfunctions import ishigami_indices
+
+PI = "3.141592653589793"
+
+
+def _function_campaign(tmp_path, sampler="random", runs=8, factors=None, extra=""):
+    factors = factors or {f"x{i}": f'{{ dist = "uniform", low = -{PI}, high = {PI} }}'
+                          for i in (1, 2, 3)}
+    body = "\n".join(f'{k} = {v}' for k, v in factors.items())
+    runs_line = f"runs = {runs}\n" if runs is not None else ""
+    p = tmp_path / f"{sampler}_{runs}.toml"
+    p.write_text(f'schema_version = 1\nfunction = "remus_cosim.runner.testfunctions:ishigami"\n'
+                 f'{runs_line}seed = 42\nsampler = "{sampler}"\n{extra}\n[factors]\n{body}\n'
+                 '[metrics]\ncollect = ["y"]\n')
+    return p
+
+
+def test_random_run_i_depends_only_on_seed_and_i(tmp_path):
+    a = load_campaign(_function_campaign(tmp_path, runs=3)).design
+    b = load_campaign(_function_campaign(tmp_path, runs=7)).design
+    assert a.shape == (3, 3) and b.shape == (7, 3)
+    assert np.array_equal(a, b[:3])  # bit for bit: more runs do not move the first ones
+    assert np.all(np.abs(b) <= math.pi)
+
+
+def test_lhs_puts_one_point_in_every_stratum(tmp_path):
+    n = 16
+    X = load_campaign(_function_campaign(tmp_path, "lhs", runs=n)).design
+    for j in range(3):
+        strata = np.floor((X[:, j] + math.pi) / (2 * math.pi) * n).astype(int)
+        assert sorted(strata) == list(range(n))
+
+
+def test_grid_is_the_full_factorial_first_factor_slowest(tmp_path):
+    p = _function_campaign(tmp_path, "grid", runs=None, factors={
+        "x1": "[1.0, 2.0]", "x2": '{ dist = "uniform", low = 0.0, high = 1.0, levels = 3 }',
+        "x3": '{ dist = "choice", values = [5.0, 6.0] }'})
+    X = load_campaign(p).design
+    assert X.shape == (12, 3)
+    assert X[:, 0].tolist() == [1.0] * 6 + [2.0] * 6
+    assert X[:6, 1].tolist() == [0.0, 0.0, 0.5, 0.5, 1.0, 1.0]
+    assert X[:6, 2].tolist() == [5.0, 6.0] * 3
+
+
+def test_seed_factor_differs_per_run_and_not_per_sampler(tmp_path):
+    fac = {"x1": f'{{ dist = "uniform", low = -{PI}, high = {PI} }}', "x2": '{ dist = "seed" }',
+           "x3": '{ dist = "uniform", low = 0.0, high = 1.0 }'}
+    r = load_campaign(_function_campaign(tmp_path, "random", runs=5, factors=fac)).design
+    lhs = load_campaign(_function_campaign(tmp_path, "lhs", runs=5, factors=fac)).design
+    assert np.array_equal(r[:, 1], lhs[:, 1])
+    assert len(set(r[:, 1])) == 5 and np.all(r[:, 1] == np.round(r[:, 1]))
+    assert np.all((r[:, 1] >= 0) & (r[:, 1] < 2 ** 31))
+
+
+def test_distributions_have_their_moments(tmp_path):
+    fac = {"x1": '{ dist = "normal", mean = 2.0, std = 0.5 }',
+           "x2": '{ dist = "lognormal", median = 3.0, sigma = 0.2 }',
+           "x3": '{ dist = "truncnormal", mean = 0.0, std = 1.0, low = 0.0, high = 1.0 }'}
+    X = load_campaign(_function_campaign(tmp_path, "lhs", runs=4000, factors=fac)).design
+    assert np.mean(X[:, 0]) == pytest.approx(2.0, abs=0.01)
+    assert np.std(X[:, 0]) == pytest.approx(0.5, rel=0.02)
+    assert np.median(X[:, 1]) == pytest.approx(3.0, rel=0.01)
+    assert np.std(np.log(X[:, 1])) == pytest.approx(0.2, rel=0.02)
+    assert X[:, 2].min() >= 0.0 and X[:, 2].max() <= 1.0
+    # half-normal-like on [0, 1]: mean of N(0,1) truncated to [0, 1] is 0.4599
+    assert np.mean(X[:, 2]) == pytest.approx(0.4599, abs=0.01)
+
+
+def test_sobol_indices_of_ishigami_match_the_analytic_values(tmp_path):
+    """The whole campaign path (design, workers, journal, tables, SALib) on Ishigami."""
+    p = _function_campaign(tmp_path, "sobol", runs=1024)
+    plan = load_campaign(p)
+    assert plan.n_runs == 1024 * (3 + 2)
+    meta = run_campaign(plan, tmp_path / "out", workers=2, report=False, progress=False)
+    assert meta["status"] == "completed" and meta["done"] == 5120
+    import json
+
+    sob = json.loads((tmp_path / "out" / "summary.json").read_text())
+    idx = sob["sensitivity"]["sobol"]["function"]["y"]
+    exact = ishigami_indices()
+    for i, name in enumerate(("x1", "x2", "x3")):
+        for key in ("S1", "ST"):
+            got, conf = idx[name][key], idx[name][f"{key}_conf"]
+            assert abs(got - exact[key][i]) <= conf, (name, key, got, exact[key][i], conf)
+            assert conf < 0.1  # intervals tight enough for the check to mean something
+
+
+def test_describe_and_paired_on_known_numbers():
+    v = np.array([1.0, 2.0, 3.0, 4.0, np.nan])
+    d = describe(v, np.arange(5))
+    assert d["n"] == 4 and d["missing"] == 1
+    assert d["mean"] == 2.5 and d["p50"] == 2.5 and d["min_run"] == 0 and d["max_run"] == 3
+    assert d["p95"] == pytest.approx(3.85)  # numpy's linear interpolation
+    a = np.array([1.0, 2.0, 3.0, 5.0])
+    b = np.array([2.0, 2.0, 4.0, 4.0])  # differences -1, 0, -1, 1
+    p = paired(a, b)
+    assert p["n"] == 4 and p["mean_diff"] == pytest.approx(-0.25)
+    # t interval: 3.182446 * std(d, ddof=1) / 2 with std = 0.957427
+    assert p["ci95"][1] - p["mean_diff"] == pytest.approx(3.182446 * 0.957427 / 2, rel=1e-5)
+    assert p["win_rate"] == pytest.approx((2 + 0.5) / 4)  # lower is better; a tie counts half
+    assert paired(a, b, lower_is_better=False)["win_rate"] == pytest.approx((1 + 0.5) / 4)
