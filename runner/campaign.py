@@ -191,7 +191,7 @@ class DaskPool:
                                          dashboard_address=None, security=security)
             self._client = Client(self._cluster, security=security)
         else:
-            self._client = Client(address, security=security, timeout="30s")
+            self._client = Client(address, security=security, timeout="20s")
         fmu_bytes = {name: Path(p).read_bytes() for name, p in plan.fmu_paths.items()}
         self._client.register_plugin(_make_plugin(key, plan, fmu_bytes))
         self.key = key
