@@ -61,7 +61,7 @@ BENCH_SCENARIOS = ("paper_steering", "remus6dof_depth_heading")
 BENCH_STOP = 100.0  # s, at the scenario's step (0.01 s)
 GROWTH_STOPS = (25.0, 50.0, 100.0)
 REPEATS = 3  # timed runs per figure, the best (least CPU) kept: single runs are noisy here
-WHAT = ("compare", "libcosim", "overhead", "growth", "memory", "profile")
+WHAT = ("compare", "libcosim", "overhead", "growth", "memory", "profile", "campaign")
 DEFAULT_WHAT = ("compare", "libcosim", "overhead", "growth", "memory")
 _KEEP: list = []  # libcosim executions are never destroyed (see time_libcosim)
 
@@ -905,6 +905,13 @@ def cli_bench(args) -> int:
           "process's own time; ratios come from one run")
     fmus = FmuSet()
     status = 0
+    if "campaign" in what:  # a campaign bench of its own (runner/campaign_bench.py)
+        from .campaign_bench import bench_campaign
+
+        bench_campaign(fmu_dir, stop=stop)
+        what = what - {"campaign"}
+        if not what:
+            names = []
     with tempfile.TemporaryDirectory(prefix="remus-bench-") as work:
         for name in names:
             try:

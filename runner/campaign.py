@@ -276,25 +276,26 @@ def _pairs(plan: CampaignPlan, done: set[tuple[int, int]]) -> Iterator[tuple[int
 def run_campaign(plan: CampaignPlan, out: str | Path, *, workers: int | None = None,
                  scheduler: str | None = None, security=None, resume: bool = False,
                  force: bool = False, save_runs: bool = False, report: bool = True,
-                 progress: bool = True, stream=None) -> dict:
+                 progress: bool = True, stream=None, on_row=None) -> dict:
     """Run a loaded campaign into ``out``; returns campaign.json's content.
 
     ``scheduler``: None for the local pool, ``"local"`` for a Dask
-    LocalCluster, else a Dask scheduler address. Raises StoreError when the
-    folder cannot be used (nothing is run then).
+    LocalCluster, else a Dask scheduler address. ``on_row(row)`` is called
+    after each committed run (the bench samples the client's memory there).
+    Raises StoreError when the folder cannot be used (nothing is run then).
     """
     stream = stream or sys.stderr
     workers = workers or os.cpu_count() or 1
     store = CampaignStore(out, plan, resume=resume, force=force)
     try:
         return _run(plan, store, Path(out), workers, scheduler, security, save_runs, report,
-                    progress, stream)
+                    progress, stream, on_row)
     finally:
         store.close()
 
 
 def _run(plan, store, out, workers, scheduler, security, save_runs, report, progress,
-         stream) -> dict:
+         stream, on_row) -> dict:
     import json
 
     key = store.fingerprint
@@ -310,7 +311,8 @@ def _run(plan, store, out, workers, scheduler, security, save_runs, report, prog
             if len(done) < total:
                 executor = (LocalPool(plan, key, workers) if scheduler is None
                             else DaskPool(plan, key, scheduler, workers, security))
-                status = _drive(executor, _pairs(plan, done), store, bar, stop, save_runs)
+                status = _drive(executor, _pairs(plan, done), store, bar, stop, save_runs,
+                                on_row)
             else:
                 status = "completed"
     finally:
@@ -346,7 +348,7 @@ def _executor_name(scheduler, workers) -> str:
 
 
 def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
-           save_runs: bool) -> str:
+           save_runs: bool, on_row=None) -> str:
     """Keep the workers busy with a bounded window of tasks; commit each as it returns."""
     window = 2 * executor.workers
     in_flight: dict[Any, list] = {}
@@ -385,6 +387,8 @@ def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
                 if save_runs:
                     store.save_result(row)
                 bar.update(row["status"])
+                if on_row is not None:
+                    on_row(row)
 
 
 # ------------------------------------------------------------------ command line

@@ -606,6 +606,15 @@ def _bind_factor(key: str, name: str, spec: Any, variants: list[VariantPlan], ad
                 add(key, f"a seed factor needs an Integer variable; {comp}.{n} is {fv.type}")
                 return None
             if getattr(spec, "scale", False):
+                ps = iface.variables.get("parameter_set")
+                chosen = v.starts.get(comp, {}).get("parameter_set")
+                if ps is not None and chosen is not None and str(chosen) != str(ps.start):
+                    # the FMU's start values are its default set's; the chosen set's values
+                    # are inside the FMU, so the nominal of a scale factor is not known here
+                    add(key, f"scale = true on {comp}, whose parameter_set is {chosen!r}: "
+                             "the nominal values are those of the FMU's default set; give "
+                             f"{comp}.{n} its value in the scenario, or use the default set")
+                    return None
                 try:
                     nominals.append(float(v.starts.get(comp, {}).get(n, fv.start)))
                 except (TypeError, ValueError):

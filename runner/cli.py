@@ -86,7 +86,7 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--fmu-dir", default="build/fmus")
         p.add_argument("--what", nargs="*",
                        help="which benchmarks: compare libcosim overhead growth memory "
-                            "profile all (default: all but profile)")
+                            "profile campaign all (default: all but profile and campaign)")
         p.add_argument("--stop", type=float, help="simulated seconds per run (default 100)")
         p.add_argument("--scenarios", help="comma-separated scenario names (default: "
                                            "paper_steering,remus6dof_depth_heading)")
