@@ -55,6 +55,7 @@ class ModelSpec:
 
 MODELS: dict[str, ModelSpec] = {s.name: s for s in (
     ModelSpec("OceanCurrent", "ocean_current", ("plant",)),
+    ModelSpec("NavigationSensors", "navigation_sensors", ("plant",)),
     ModelSpec("Reference", "reference", ("plant", "controller")),
     ModelSpec("RemusPlant", "remus_plant", ("plant",), ("plant_base",)),
     ModelSpec("RemusFossenPlant", "fossen_plant", ("plant",), ("plant_base",)),
