@@ -15,6 +15,7 @@ from remus_cosim.controller.guidance import DepthToPitch
 from remus_cosim.controller.rbf_smc import RbfSmc
 from remus_cosim.plant.fossen import FossenRemus100Params
 from remus_cosim.plant.params import COEFFICIENTS
+from remus_cosim.plant.sensors import CHANNELS, Channel, NavigationSensors
 
 pytestmark = pytest.mark.fmu
 
@@ -56,3 +57,10 @@ def test_plant_coefficients_are_ports(fmu_paths):
     assert set(COEFFICIENTS) <= parameter_names(fmu_paths, "RemusPlant")
     assert {f.name for f in fields(FossenRemus100Params)} <= parameter_names(
         fmu_paths, "RemusFossenPlant")
+
+
+def test_sensor_fields_are_ports(fmu_paths):
+    ports = parameter_names(fmu_paths, "NavigationSensors")
+    expected = {f"{c}_{f.name}" for c in CHANNELS for f in fields(Channel)}
+    expected |= {f.name for f in fields(NavigationSensors) if f.name not in CHANNELS}
+    assert expected == ports

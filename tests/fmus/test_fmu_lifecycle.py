@@ -28,6 +28,11 @@ CASES = {
     "Reference": ({"trajectory": "circle"}, {}),
     "OceanCurrent": ({"model": "gauss_markov", "speed_time_constant": 1.0,
                       "direction_time_constant": 1.0, "seed": 3}, {}),
+    # DVL samples in flight at the save (0.2 s period, 0.1 s latency), fixes, dropouts
+    "NavigationSensors": ({"seed": 4, "fix_enabled": True, "fix_period": 0.15,
+                           "fix_latency": 0.05, "dvl_dropout": 0.3},
+                          {"eta_true": [2.0, -1.0, 5.0, 0.01, 0.02, 0.3],
+                           "nu_true": [1.5, 0.02, 0.01, 0.001, 0.002, 0.01]}),
 }
 
 
@@ -126,6 +131,11 @@ def init_failure(make, model, /, **start):
     ("Reference", {"radius": -3.0}, "parameter radius = -3.0 is below its minimum 0.0"),
     ("OceanCurrent", {"model": "gauss_markov", "speed": 2.0, "max_speed": 1.0},
      "max_speed (1.0) must be >= mean_speed (2.0)"),
+    ("NavigationSensors", {"dvl_dropout": 1.5},
+     "parameter dvl_dropout = 1.5 is above its maximum 1.0"),
+    ("NavigationSensors", {"gyro_noise": math.nan}, "parameter gyro_noise = nan is not finite"),
+    ("NavigationSensors", {"depth_period": -0.1},
+     "parameter depth_period = -0.1 is below its minimum 0.0"),
 ])
 def test_impossible_parameter_fails_initialisation_with_a_message(make, model, start, text):
     log = init_failure(make, model, **start)
@@ -144,6 +154,22 @@ def test_nan_input_refuses_the_step_and_keeps_the_state(make):
     inst.set(tau_ext=[0] * 6)
     inst.step(H)
     ref.step(H)
+    np.testing.assert_array_equal(inst.get("eta"), ref.get("eta"))
+
+
+def test_sensors_refuse_a_nan_truth_and_keep_their_state(make):
+    start = {"eta_true": [0, 0, 5.0, 0, 0, 0.2], "nu_true": [1.5, 0, 0, 0, 0, 0], "seed": 2}
+    inst = make("NavigationSensors", **start)
+    ref = make("NavigationSensors", instance="ref", **start)
+    inst.set(eta_true=[0, 0, math.nan, 0, 0, 0.2])
+    with pytest.raises(FMICallException) as exc:
+        inst.slave.doStep(0.0, H)
+    assert exc.value.status == 2  # fmi2Discard
+    assert "non-finite input eta_true[3] = nan" in inst.log_text()
+    inst.set(eta_true=[0, 0, 5.0, 0, 0, 0.2])
+    for _ in range(5):
+        inst.step(H)
+        ref.step(H)
     np.testing.assert_array_equal(inst.get("eta"), ref.get("eta"))
 
 

@@ -16,6 +16,7 @@ from remus_cosim.plant.interface import PlantInputs
 from remus_cosim.plant.paper_models import PaperDivingPlant, PaperSteeringPlant
 from remus_cosim.plant.params import load_parameter_set
 from remus_cosim.plant.remus6dof import Remus6DOFPlant
+from remus_cosim.plant.sensors import CHANNELS, REMUS100, Channel, NavigationSensors
 
 pytestmark = pytest.mark.fmu
 H = 0.05
@@ -314,3 +315,44 @@ def test_e_max_override_reaches_the_law(make, model, lib):
         state, out = ctrl.step(state, meas, ref, k * H, H)
         inst.step(H)
         assert_controller_outputs(inst, out)
+
+
+# ------------------------------------------------------------------ navigation sensors
+def test_navigation_sensors_equal_library(make):
+    """Defaults (REMUS100) with the fix on: every doStep equals the library step.
+
+    To 1e-12, not bit for bit: the FMU's t is the host's sum of steps, the loop's k h."""
+    eta0, nu0 = [11.0, 0.0, 10.0, 0.01, -0.02, 1.5707963267948966], [1.5, 0, 0, 0, 0, 0.05]
+    inst = make("NavigationSensors", eta_true=eta0, nu_true=nu0, seed=3, fix_enabled=True,
+                fix_dropout=0.0, fix_period=0.5)
+    lib = NavigationSensors(**{n: REMUS100.channel(n) for n in CHANNELS[:-1]},
+                            fix=Channel(noise=REMUS100.fix.noise, period=0.5,
+                                        latency=REMUS100.fix.latency), seed=3)
+    # the initial outputs are the truth given in Initialization Mode (aligned)
+    np.testing.assert_array_equal(inst.get("eta"), eta0)
+    np.testing.assert_array_equal(inst.get("nu"), nu0)
+    state, h = lib.initial_state(0.0), 0.01
+    for k in range(150):
+        eta = np.array(eta0) + k * h * np.array([0, 1.5, 0.01, 0, 0, 0.05])
+        state, (m_eta, m_nu, m_eta_dot) = lib.step(state, eta, nu0, k * h, h,
+                                                   t_new=(k + 1) * h)
+        inst.step(h, {"eta_true": eta, "nu_true": nu0})
+        np.testing.assert_allclose(inst.get("eta"), m_eta, **TOL)
+        np.testing.assert_allclose(inst.get("nu"), m_nu, **TOL)
+        np.testing.assert_allclose(inst.get("eta_dot"), m_eta_dot, **TOL)
+    assert np.max(np.abs(inst.get("eta")[:2] - eta[:2])) > 0  # noisy, not the truth
+
+
+def test_navigation_sensors_outputs_are_the_plant_outputs(fmu_paths):
+    """Same names, units and causality as the plant's eta, nu, eta_dot: a drop-in."""
+    from fmpy import read_model_description
+
+    def outs(model):
+        md = read_model_description(str(fmu_paths[model]))
+        units = {v.name: v.unit for v in md.modelVariables}
+        return {v.name: units[v.name] for v in md.modelVariables if v.causality == "output"
+                and v.name.split("[")[0] in ("eta", "nu", "eta_dot")}
+
+    sensors = outs("NavigationSensors")
+    assert len(sensors) == 18
+    assert sensors == outs("RemusPlant") == outs("RemusFossenPlant")
