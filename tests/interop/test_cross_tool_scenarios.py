@@ -33,7 +33,10 @@ ROOT = hosts.HERE.parents[2]
 # scenario -> simulated horizon, s (the 6-DOF one past its set-point step at 10 s)
 SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_diving": 10.0,
              # four FMUs, the current a seeded Gauss-Markov process (state across steps)
-             "remus6dof_depth_heading_gauss_markov": 10.0}
+             "remus6dof_depth_heading_gauss_markov": 10.0,
+             # the controller on NavigationSensors measurements: noise, sample and hold,
+             # latency, dropouts and dead reckoning, all in the FMU state across steps
+             "remus6dof_depth_heading_sensors": 10.0}
 
 # (scenario, check) -> (why it fails, strict). Strict entries turn an unexpected pass into
 # a failure, so a fixed cause is noticed. Empty: the crashes at exit these tests once

@@ -23,6 +23,7 @@ from remus_cosim.plant.fossen import FossenRemus100Plant
 from remus_cosim.plant.interface import PlantInputs
 from remus_cosim.plant.params import load_parameter_set
 from remus_cosim.plant.remus6dof import Remus6DOFPlant
+from remus_cosim.plant.sensors import CHANNELS, REMUS100, NavigationSensors
 
 pytestmark = [pytest.mark.interop, pytest.mark.fmu]
 N, H = 8, 0.05
@@ -73,6 +74,16 @@ def current_case():
             dict(zip(_vec("current_ned", 3), c, strict=True)))
 
 
+def sensors_case():
+    eta, nu = [2.0, -1.0, 5.0, 0.01, 0.02, 0.3], [1.5, 0.02, 0.01, 0.001, 0.002, 0.01]
+    lib = NavigationSensors(**{n: REMUS100.channel(n) for n in CHANNELS}, seed=5)
+    state = lib.initial_state()
+    for k in range(N):
+        state, (m_eta, m_nu, _) = lib.step(state, eta, nu, k * H, H, t_new=(k + 1) * H)
+    return ({"eta_true": eta, "nu_true": nu, "seed": 5},
+            dict(zip(_vec("eta") + _vec("nu"), [*m_eta, *m_nu], strict=True)))
+
+
 CASES = {
     "RemusPlant": lambda: plant_case(Remus6DOFPlant(load_parameter_set())),
     "RemusFossenPlant": lambda: plant_case(FossenRemus100Plant()),
@@ -82,6 +93,7 @@ CASES = {
                                                         "paper_diving"),
     "Reference": reference_case,
     "OceanCurrent": current_case,
+    "NavigationSensors": sensors_case,
 }
 
 
