@@ -311,3 +311,87 @@ def test_circle_with_the_fmu_line_alone_turns_at_fossens_turning_limit(run):
     notes = json.loads((out / "run.json").read_text())["notes"]
     assert notes == ["reference result not compared: --set plant.fmu=RemusFossenPlant "
                      "swaps an FMU"]
+
+
+# --- Navigation sensors (issue 12 §3) ------------------------------------------------
+
+SENSOR_VARIANTS = [("remus6dof_depth_heading_sensors", "remus6dof_depth_heading"),
+                   ("remus6dof_depth_heading_sensors_fossen", "remus6dof_depth_heading_fossen"),
+                   ("remus6dof_circle_sensors", "remus6dof_circle"),
+                   ("remus6dof_circle_sensors_fossen", "remus6dof_circle_fossen")]
+
+
+@pytest.mark.parametrize("name, base_name", SENSOR_VARIANTS)
+def test_sensor_variants_differ_from_their_base_by_the_sensors_and_connections(
+        fmu_dir, name, base_name):
+    base, var = _resolved(base_name, fmu_dir), _resolved(name, fmu_dir)
+    assert var["components"].pop("sensors")["fmu"] == "NavigationSensors"
+    conns = {(c["from_"], c["to"]) for c in var.pop("connections")}
+    base_conns = {(c["from_"], c["to"]) for c in base.pop("connections")}
+    # the plant's measured outputs go through the sensors; nothing else is rewired
+    rewired = {(f"plant.{p}", f"{dst}.{p}") for p, dst in
+               (("eta", "controller"), ("eta_dot", "controller"), ("nu", "controller"),
+                ("eta", "reference"))}
+    assert base_conns - conns == rewired
+    assert conns - base_conns == {("plant.eta", "sensors.eta_true"),
+                                  ("plant.nu", "sensors.nu_true")} | {
+        (f"sensors.{a.split('.')[1]}", b) for a, b in rewired}
+    assert set(var["outputs"].pop("variables")) - set(base["outputs"].pop("variables")) == {
+        "sensors.eta", "sensors.nu"}
+    for d in (base, var):
+        d.pop("reference_result", None)
+        d.pop("description")
+    assert var == base
+
+
+@pytest.mark.slow
+def test_sign_term_chatters_on_sensor_noise_and_the_boundary_layer_does_not(run):
+    """The chattering table's claim (README): on the same noise, sgn(s) moves the fins
+    more than sat/tanh, with no better tracking; on the true state sat/tanh hardly move."""
+    from remus_cosim.analysis.chattering import figures
+
+    rows = {}
+    for robust in ("sign", "tanh"):
+        for scenario in ("remus6dof_depth_heading_sensors", "remus6dof_depth_heading"):
+            out = run(scenario, "--set", f'controller.robust="{robust}"')
+            cols, data = read_csv(out / "results.csv")
+            rows[robust, scenario] = figures(
+                data[:, 0], lambda n, c=cols, d=data: d[:, 1 + c.index(n)], robust,
+                scenario.endswith("sensors"), 60.0)
+    sign, tanh = rows["sign", "remus6dof_depth_heading_sensors"], \
+        rows["tanh", "remus6dof_depth_heading_sensors"]
+    print(f"sensors: fin TV sign {sign.rudder_tv:.4f} / {sign.stern_tv:.4f} rad/s, "
+          f"tanh {tanh.rudder_tv:.4f} / {tanh.stern_tv:.4f} rad/s")
+    assert sign.rudder_tv > 1.5 * tanh.rudder_tv and sign.stern_tv > 1.5 * tanh.stern_tv
+    assert sign.depth_rms > 0.9 * tanh.depth_rms  # the chatter buys no tracking
+    ideal = rows["tanh", "remus6dof_depth_heading"]
+    assert ideal.rudder_tv < 0.01 * tanh.rudder_tv  # the noise is what moves the fins
+    assert rows["sign", "remus6dof_depth_heading"].rudder_tv > 100 * ideal.rudder_tv
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["remus6dof_depth_heading_sensors",
+                                  "remus6dof_depth_heading_sensors_fossen"])
+def test_depth_heading_on_sensors_settles_within_the_fin_limits(run, name):
+    m = metrics(run(name))
+    for ch in ("depth", "heading"):
+        assert m["settling"][ch]["settling_time"] is not None
+        assert m["settling"][ch]["settling_time"] <= 120.0
+    assert m["errors"]["depth"]["rms"] < 0.02  # m, true depth after 130 s
+    for fin in ("plant.rudder_actual", "plant.stern_plane_actual"):
+        assert m["controls"][fin]["peak_fraction_of_limit"] <= 1.0 + 1e-9
+
+
+@pytest.mark.slow
+def test_circle_on_dead_reckoning_stays_near_the_circle(run):
+    out = run("remus6dof_circle_sensors")
+    m = metrics(out)
+    t, x = column(out, "plant.eta[1]")
+    _, xm = column(out, "sensors.eta[1]")
+    _, y = column(out, "plant.eta[2]")
+    _, ym = column(out, "sensors.eta[2]")
+    drift = np.hypot(xm - x, ym - y)
+    print(f"remus6dof_circle_sensors: cross-track RMS {m['circles']['circle']['rms']:.3f} m, "
+          f"dead-reckoning error at the end {drift[-1]:.3f} m")
+    assert 0.0 < drift[-1] < 2.0  # the navigation drifts, slowly
+    assert m["circles"]["circle"]["rms"] < 1.0
