@@ -348,7 +348,7 @@ def test_sensor_variants_differ_from_their_base_by_the_sensors_and_connections(
 def test_sign_term_chatters_on_sensor_noise_and_the_boundary_layer_does_not(run):
     """The chattering table's claim (README): on the same noise, sgn(s) moves the fins
     more than sat/tanh, with no better tracking; on the true state sat/tanh hardly move."""
-    from remus_cosim.analysis.chattering import figures
+    from remus_cosim.analysis.chattering import figures, markdown
 
     rows = {}
     for robust in ("sign", "tanh"):
@@ -356,8 +356,8 @@ def test_sign_term_chatters_on_sensor_noise_and_the_boundary_layer_does_not(run)
             out = run(scenario, "--set", f'controller.robust="{robust}"')
             cols, data = read_csv(out / "results.csv")
             rows[robust, scenario] = figures(
-                data[:, 0], lambda n, c=cols, d=data: d[:, 1 + c.index(n)], robust,
-                scenario.endswith("sensors"), 60.0)
+                data[:, 0], lambda n, c=cols, d=data: d[:, 1 + c.index(n)],
+                f"RBF-SMC, {robust}", scenario.endswith("sensors"), 60.0)
     sign, tanh = rows["sign", "remus6dof_depth_heading_sensors"], \
         rows["tanh", "remus6dof_depth_heading_sensors"]
     print(f"sensors: fin TV sign {sign.rudder_tv:.4f} / {sign.stern_tv:.4f} rad/s, "
@@ -367,6 +367,11 @@ def test_sign_term_chatters_on_sensor_noise_and_the_boundary_layer_does_not(run)
     ideal = rows["tanh", "remus6dof_depth_heading"]
     assert ideal.rudder_tv < 0.01 * tanh.rudder_tv  # the noise is what moves the fins
     assert rows["sign", "remus6dof_depth_heading"].rudder_tv > 100 * ideal.rudder_tv
+    # the published table (README, docs/controller.md) is what these runs give
+    for doc in ("README.md", "docs/controller.md"):
+        text = (SCENARIOS.parent / doc).read_text().replace("**", "")
+        for row in rows.values():
+            assert markdown([row], 60.0).splitlines()[2] in text, (doc, row.label)
 
 
 @pytest.mark.slow
