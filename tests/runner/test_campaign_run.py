@@ -220,3 +220,18 @@ def test_a_locked_folder_is_refused(fmu_dir, tmp_path):
             CampaignStore(tmp_path / "out", plan, resume=True)
     finally:
         first.close()
+
+
+def test_campaign_bench_prints_its_ratios(fmu_dir, capsys):
+    from remus_cosim.runner.campaign_bench import bench_campaign
+
+    lines = []
+    figs = bench_campaign(fmu_dir, out=lines.append, runs_per_worker=1, stop=1.0,
+                          memory_runs=20)
+    text = "\n".join(lines)
+    assert "2 workers / 1 worker:" in text and "target >= 1.8" in text
+    assert "per-run overhead on a reused worker:" in text and "target <= 5 %" in text
+    assert "client memory over 20 runs of 1 s" in text
+    assert figs["throughput"][1]["runs"] == figs["throughput"][2]["runs"] == 2
+    assert figs["overhead"]["loop_s"] > 0 and figs["overhead"]["rest_s"] > 0
+    assert len(figs["memory"]["rss_mb"]) == 3
