@@ -205,9 +205,15 @@ def test_output_folder_policy(fmu_dir, reference, tmp_path, capsys):
     afile.write_text("")
     assert main([*args, "--out", str(afile)]) == 2
     assert "not a folder" in capsys.readouterr().err
-    assert main([*args, "--out", str(busy), "--force"]) == 0
+    assert main([*args, "--out", str(busy), "--force", "--save-runs"]) == 0
     assert not (busy / "something.txt").exists()
     assert pq.read_table(busy / "runs.parquet").num_rows == 4
+    # --save-runs: every run's full result, 0.01 s rows over the 4 s
+    csvs = sorted((busy / "runs").glob("*/results.csv"))
+    assert [c.parent.name for c in csvs] == ["000000_PidController", "000000_RbfSmcController",
+                                            "000001_PidController", "000001_RbfSmcController"]
+    lines = csvs[0].read_text().splitlines()
+    assert lines[0].startswith("time,") and len(lines) == 1 + 401
 
 
 def test_a_locked_folder_is_refused(fmu_dir, tmp_path):
