@@ -39,13 +39,16 @@ import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu._version import __version__ as PYTHONFMU_VERSION
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
-from pythonfmu.variables import Boolean, Integer, Real, String
+from pythonfmu.variables import Boolean, Integer, Real
 
 from . import __version__
 from .ports import UNITS, Port, base_name, check_table
 
-_VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+# pythonfmu 0.7.0 has no Enumeration class: an Enumeration is registered as an
+# Integer (FMI 2.0 reads and writes it with fmi2Get/SetInteger, and pythonfmu's
+# get_integer/set_integer accept only Integer variables); to_xml declares its type.
+_VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "Enumeration": Integer}
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "Enumeration": int}
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
@@ -282,6 +285,15 @@ class PortSlave(Fmi2Slave):
                              f"({names[0]} ... {names[-1]})")
         self.v.update(zip(names, values, strict=False))  # lengths checked above
 
+    def item(self, name: str) -> str:
+        """The item name of Enumeration parameter ``name`` (checked at initialisation)."""
+        p = self._by_name[name]
+        item = p.item_name(self.v[name])
+        if item is None:  # check_parameters refuses this before setup() runs
+            raise ParameterProblem(f"parameter {name} = {self.v[name]!r} is not one of "
+                                   f"its items {p.items_text()}")
+        return item
+
     def set_outputs(self, **values: Any) -> None:
         """Write outputs by name: vectors by their base name, scalars directly."""
         for k, x in values.items():
@@ -321,8 +333,9 @@ class PortSlave(Fmi2Slave):
                 problems.append(f"parameter {p.name} = {x!r} is below its minimum {p.min!r}")
             if p.max is not None and x > p.max:
                 problems.append(f"parameter {p.name} = {x!r} is above its maximum {p.max!r}")
-            if p.choices is not None and x not in p.choices:
-                problems.append(f"parameter {p.name} = {x!r} is not one of {list(p.choices)}")
+            if p.type == "Enumeration" and p.item_name(x) is None:
+                problems.append(f"parameter {p.name} = {x!r} is not one of its items "
+                                f"{p.items_text()}")
         return problems
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
@@ -497,6 +510,15 @@ class PortSlave(Fmi2Slave):
             if factor != 1.0:
                 attrs["factor"] = repr(factor)
             SubElement(el, "BaseUnit", attrs)
+        enums = [p for p in self.PORTS if p.type == "Enumeration"]
+        if enums:
+            types = SubElement(root, "TypeDefinitions")
+            for p in enums:
+                st = SubElement(types, "SimpleType", {"name": p.declared_type,
+                                                      "description": f"Items of {p.name}"})
+                en = SubElement(st, "Enumeration")
+                for i, c in enumerate(p.choices, 1):
+                    SubElement(en, "Item", {"name": c, "value": str(i)})
         cats = SubElement(root, "LogCategories")
         for name, text in self.log_categories.items():
             SubElement(cats, "Category", {"name": name, "description": text})
@@ -513,8 +535,10 @@ class PortSlave(Fmi2Slave):
             tattrs: dict[str, str] = {}
             if p.type == "Real":
                 tattrs["unit"] = p.unit
+            if p.type == "Enumeration":
+                tattrs["declaredType"] = p.declared_type
             if p.start is not None:
-                tattrs["start"] = _fmt(p.type, p.start)
+                tattrs["start"] = _fmt(p.type, p.default)
             if p.min is not None:
                 tattrs["min"] = _fmt(p.type, p.min)
             if p.max is not None:
@@ -541,7 +565,7 @@ class PortSlave(Fmi2Slave):
 def _fmt(type_: str, x: Any) -> str:
     if type_ == "Real":
         return repr(float(x))
-    if type_ == "Integer":
+    if type_ in ("Integer", "Enumeration"):
         return str(int(x))
     if type_ == "Boolean":
         return "true" if x else "false"

@@ -389,7 +389,7 @@ def ports_markdown(src_root: Path | str = ROOT) -> str:
              "`fmus/models/`; do not edit by hand (a test checks it is current).", ""]
     for name in available_models(Path(src_root)):
         spec = MODELS[name]
-        module = importlib.import_module(f"fmus.models.{spec.module}")
+        module = importlib.import_module(f"{NAMESPACE}.fmus.models.{spec.module}")
         cls = getattr(module, name)
         lines += [f"## {name}", "", cls.MODEL_DESCRIPTION + ".", "",
                   "| name | causality | type | unit | start | range | description |",
@@ -398,7 +398,9 @@ def ports_markdown(src_root: Path | str = ROOT) -> str:
             rng = ""
             if p.min is not None or p.max is not None:
                 rng = f"[{'' if p.min is None else p.min}, {'' if p.max is None else p.max}]"
-            start = "" if p.start is None else f"`{p.start!r}`" if p.type == "String" \
+            if p.type == "Enumeration":  # items with their FMI values
+                rng = ", ".join(f"{i} `{c}`" for i, c in enumerate(p.choices, 1))
+            start = "" if p.start is None else f"`{p.start}`" if p.type == "Enumeration" \
                 else str(p.start)
             desc = p.description.replace("|", "\\|")
             lines.append(f"| `{p.name}` | {p.causality} | {p.type} | {p.unit or ''} | "

@@ -5,7 +5,8 @@ crashes must not take the caller with it, and the result is judged by the
 JSON file the child writes, never by its exit status alone.
 
 Start values (parameters and the held inputs) are given by name; vectors
-may be given as lists under their base name. The child steps ``n`` times
+may be given as lists under their base name; an Enumeration by its item
+name (``"paper_steering"``), which is handed to the host as its integer. The child steps ``n`` times
 with step ``h`` from t = 0 and writes the requested outputs after the last
 step. Used by tests/interop/test_fmu_*.py and as a command line::
 
@@ -44,8 +45,18 @@ def _flatten(md, values: dict[str, Any]) -> dict[str, Any]:
 
 def _typed(md, flat: dict[str, Any]) -> list[tuple[Any, Any]]:
     by_name = {v.name: v for v in md.modelVariables}
-    conv = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
-    return [(by_name[k], conv[by_name[k].type](x)) for k, x in flat.items()]
+    conv = {"Real": float, "Integer": int, "Boolean": bool, "String": str,
+            "Enumeration": int}
+    out = []
+    for k, x in flat.items():
+        var = by_name[k]
+        if var.type == "Enumeration" and isinstance(x, str):
+            values = {it.name: int(it.value) for it in var.declaredType.items}
+            if x not in values:
+                raise KeyError(f"{k} = {x!r} is not one of its items {sorted(values)}")
+            x = values[x]
+        out.append((var, conv[var.type](x)))
+    return out
 
 
 def run_libcosim(fmu: str, start: dict[str, Any], n: int, h: float,
@@ -64,6 +75,7 @@ def run_libcosim(fmu: str, start: dict[str, Any], n: int, h: float,
     ex.add_observer(observer=obs)
     for var, x in _typed(md, _flatten(md, start)):
         setter = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
+                  "Enumeration": ex.integer_initial_value,
                   "Boolean": ex.boolean_initial_value, "String": ex.string_initial_value}
         setter[var.type](idx, var.valueReference, x)
     if not ex.simulate_until(target_time=n * step_ns):

@@ -19,7 +19,11 @@ from dataclasses import dataclass
 from typing import Any
 
 CAUSALITIES = ("parameter", "input", "output")
-TYPES = ("Real", "Integer", "Boolean", "String")
+# No String: OMSimulator ignores String start values set before instantiation and its
+# command-line host refuses String connectors (docs/interop.md). A choice among names is
+# an "Enumeration": declared in TypeDefinitions with its item names, read and written
+# with fmi2GetInteger/fmi2SetInteger (FMI 2.0, 2.2.3), values 1..n in table order.
+TYPES = ("Real", "Integer", "Boolean", "Enumeration")
 
 # FMI 2.0 UnitDefinitions: unit name -> (base-unit exponents, factor).
 # Exponents are over kg, m, s, A, K, mol, cd, rad (FMI 2.0 spec, 2.2.2).
@@ -83,8 +87,9 @@ class Port:
     directly within one communication point (direct feedthrough). The FMUs
     here compute outputs only in doStep, so it is empty everywhere: an input
     set at time t shows in the outputs after the next doStep.
-    ``choices`` (String parameters) are the allowed values, checked at
-    initialisation.
+    ``choices`` (Enumeration parameters) are the item names, in the order of
+    their values 1, 2, ...; ``start`` is an item name. The FMU holds and
+    exchanges the integer; scenarios and the master use the names.
     """
 
     name: str
@@ -114,8 +119,18 @@ class Port:
             raise ValueError(f"{where}: parameters and inputs need a start value")
         if self.causality == "output" and self.start is not None:
             raise ValueError(f"{where}: outputs are calculated and take no start value")
-        if self.choices is not None and self.start not in self.choices:
-            raise ValueError(f"{where}: start {self.start!r} not in choices {self.choices}")
+        if (self.type == "Enumeration") != (self.choices is not None):
+            raise ValueError(f"{where}: an Enumeration needs its choices, and only it has them")
+        if self.choices is not None:
+            if len(set(self.choices)) != len(self.choices) or not all(self.choices):
+                raise ValueError(f"{where}: choices {self.choices} must be distinct names")
+            if self.start not in self.choices:
+                raise ValueError(f"{where}: start {self.start!r} not in choices {self.choices}")
+        if self.type == "Enumeration" and (self.min is not None or self.max is not None):
+            raise ValueError(f"{where}: an Enumeration's range is its items; no min/max")
+        if self.name == "model":
+            # OMSimulator's path handling drops an element named "model" (docs/interop.md)
+            raise ValueError(f"{where}: the name 'model' breaks OMSimulator; choose another")
 
     @property
     def fmi_variability(self) -> str:
@@ -132,10 +147,32 @@ class Port:
 
     @property
     def default(self) -> Any:
-        """The value held before initialisation (outputs: zero of the type)."""
+        """The FMI value held before initialisation (outputs: zero of the type)."""
+        if self.type == "Enumeration":
+            return self.item_value(self.start)
         if self.start is not None:
             return self.start
-        return {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}[self.type]
+        return {"Real": 0.0, "Integer": 0, "Boolean": False}[self.type]
+
+    @property
+    def declared_type(self) -> str:
+        """Name of the Enumeration's SimpleType in TypeDefinitions (one per port)."""
+        return f"{self.name}_items"
+
+    def item_value(self, item: str) -> int:
+        """The integer FMI value of item name ``item`` (1-based, table order)."""
+        assert self.choices is not None
+        return self.choices.index(item) + 1
+
+    def item_name(self, value: int) -> str | None:
+        """The item name of FMI value ``value``, or None if it is not an item."""
+        assert self.choices is not None
+        return self.choices[value - 1] if 1 <= value <= len(self.choices) else None
+
+    def items_text(self) -> str:
+        """``1 = "6dof", 2 = "paper_diving"`` (for descriptions and messages)."""
+        assert self.choices is not None
+        return ", ".join(f'{i} = "{c}"' for i, c in enumerate(self.choices, 1))
 
 
 def vector(

@@ -112,6 +112,13 @@ class Instance:
             self.slave.setReal(vr, [float(value)])
         elif v.type == "Integer":
             self.slave.setInteger(vr, [int(value)])
+        elif v.type == "Enumeration":  # by item name, or a raw integer (to test bad values)
+            if isinstance(value, str):
+                items = {it.name: int(it.value) for it in v.declaredType.items}
+                if value not in items:
+                    raise KeyError(f"{name} = {value!r}: not one of {sorted(items)}")
+                value = items[value]
+            self.slave.setInteger(vr, [int(value)])
         elif v.type == "Boolean":
             self.slave.setBoolean(vr, [bool(value)])
         else:
@@ -130,6 +137,9 @@ class Instance:
             return self.slave.getReal(vr)[0]
         if v.type == "Integer":
             return self.slave.getInteger(vr)[0]
+        if v.type == "Enumeration":  # the item name
+            value = self.slave.getInteger(vr)[0]
+            return next(it.name for it in v.declaredType.items if int(it.value) == value)
         if v.type == "Boolean":
             return self.slave.getBoolean(vr)[0]
         return self.slave.getString(vr)[0].decode()

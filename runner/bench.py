@@ -107,7 +107,8 @@ def bundled_slave_class(unzip_dir: Path, model_name: str) -> type:
 
 def _convert(port_type: str, value: Any) -> Any:
     # what the master's set_values and the slave's setter do to a start value
-    return {"Real": float, "Integer": int, "Boolean": bool, "String": str}[port_type](value)
+    return {"Real": float, "Integer": int, "Boolean": bool, "String": str,
+            "Enumeration": int}[port_type](value)
 
 
 # --------------------------------------------------------------------------

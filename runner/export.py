@@ -8,6 +8,10 @@ holding
   connections, the scenario's start values as one inline parameter set
   named ``default`` (SSV), and a ``DefaultExperiment`` with start and stop
   time and, as an Open Simulation Platform annotation, the fixed base step;
+  and, on the system, OMSimulator's own annotation (``org.openmodelica``:
+  ``oms:SimulationInformation`` with an ``oms:FixedStepMaster`` at the base
+  step), without which OMSimulator's command line aborts and its engine
+  steps at 1e-3 s;
 - ``OspSystemStructure.xml``: the same system in OSP-IS form (StartTime,
   BaseStepSize, Simulators with stepSize and InitialValues,
   VariableConnections), for libcosim's ``cosim`` tools;
@@ -20,9 +24,14 @@ one, and what matches to which tolerance, is in ``docs/interop.md``.
 
 Choices where the formats are silent or the tools differ:
 
-- Element prefixes are exactly ``ssd:``, ``ssc:``, ``ssv:`` and ``osp:``:
-  Ecos (pugixml) and libcosim (boost property_tree) match element names
-  with their prefix, not their namespace.
+- Element prefixes are exactly ``ssd:``, ``ssc:``, ``ssv:``, ``osp:`` and
+  ``oms:``: Ecos and OMSimulator (pugixml) and libcosim (boost
+  property_tree) match element names with their prefix, not their namespace.
+- An FMI Enumeration (the FMUs' choice parameters) is written as an Integer
+  connector and an Integer start value, the item's FMI value: libcosim's SSP
+  reader stops at ``ssc:Enumeration`` and ``ssv:Enumeration`` ("Don't know how
+  to handle Enumeration type"), OSP-IS has no Enumeration, and OMSimulator
+  and Ecos set an Enumeration with fmi2SetInteger like any FMI 2.0 host.
 - Start values go into an *inline* parameter set (``ssd:ParameterValues``)
   named ``default``: libcosim applies the first set of each component when
   none is named; Ecos applies a set only when it is named.
@@ -54,9 +63,15 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
 OSP_IS_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+OMS_ANNOTATION_TYPE = "org.openmodelica"
+# OMSimulator's fixed-step master of a weakly coupled (co-simulation) system; the
+# tolerances are required attributes it does not use for a fixed step
+OMS_MASTER = "oms-ma"
+OMS_TOLERANCE = "0.0001"
 PARAMETER_SET = "default"
 GENERATION_TOOL = "remus-cosim export-ssp"
 
@@ -67,7 +82,9 @@ _KIND = {
     "parameter": "parameter",
     "calculatedParameter": "calculatedParameter",
 }
-_TYPES = ("Real", "Integer", "Boolean", "String")
+_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+# the type an SSP connector, an SSV value and an OSP-IS InitialValue are written with
+_AS = {"Enumeration": "Integer"}
 
 
 class ExportError(Exception):
@@ -139,9 +156,10 @@ def _components(scenario: Scenario) -> list[_Comp]:
             if kind is None:
                 raise ExportError(f"{name}.{vname}: causality {v.causality!r} cannot be an SSP "
                                   f"connector; only {', '.join(_KIND)}")
-            connectors.append((vname, kind, v.type))
+            written = _AS.get(v.type, v.type)
+            connectors.append((vname, kind, written))
             if vname in starts:
-                start_list.append((vname, v.type, starts[vname]))
+                start_list.append((vname, written, starts[vname]))
         comps.append(_Comp(name, iface.model_name, Path(b.fmus[name]), comp.step_multiple,
                            connectors, start_list))
     return comps
@@ -205,6 +223,13 @@ def _ssd(scenario: Scenario, comps: list[_Comp], sources: dict[str, str]) -> byt
         })
     if not len(connections):
         system.remove(connections)
+    oms = ET.SubElement(ET.SubElement(ET.SubElement(system, _q("ssd", "Annotations")),
+                                      _q("ssc", "Annotation"), {"type": OMS_ANNOTATION_TYPE}),
+                        _q("oms", "Annotations"))
+    ET.SubElement(ET.SubElement(oms, _q("oms", "SimulationInformation")),
+                  _q("oms", "FixedStepMaster"),
+                  {"description": OMS_MASTER, "stepSize": _seconds(sim.step),
+                   "absoluteTolerance": OMS_TOLERANCE, "relativeTolerance": OMS_TOLERANCE})
     exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
                         {"startTime": _seconds(sim.start), "stopTime": _seconds(sim.stop)})
     ann = ET.SubElement(ET.SubElement(exp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
@@ -265,7 +290,19 @@ def export_notes(scenario: Scenario) -> list[str]:
     if multiples:
         notes.append(f"step multiples {multiples} are carried for libcosim only (OSP-IS stepSize, "
                      "osp:StepSizeHint); Ecos' SSP loader ignores them and steps every component "
-                     "with the base step")
+                     "with the base step (OMSimulator's too: one fixed step for the system)")
+    # FMUs from elsewhere may still have what OMSimulator cannot take (docs/interop.md)
+    strings, named_model = [], []
+    for c in _components(scenario):
+        strings += [f"{c.name}.{n}" for n, _k, t in c.connectors if t == "String"]
+        named_model += [f"{c.name}.{n}" for n, _k, _t in c.connectors
+                        if n.split("[")[0] == "model"]
+    if strings:
+        notes.append(f"String connectors {strings}: OMSimulator's command line refuses them and "
+                     "its Python API ignores their start values; libcosim and Ecos read them")
+    if named_model:
+        notes.append(f"connectors named 'model' {named_model}: OMSimulator's path handling "
+                     "breaks on them")
     return notes
 
 

@@ -33,6 +33,17 @@ _PY_TYPES = {
 }
 
 
+def _item_value(fv, value: Any) -> int | None:
+    """The FMI value of the item named ``value`` of Enumeration ``fv`` (None: no such item).
+
+    Scenarios name items (``dynamics = "paper_steering"``); the integer behind
+    a name is the FMU's business, so a bare integer is refused too.
+    """
+    if not isinstance(value, str) or not fv.items:
+        return None
+    return fv.items.get(value)
+
+
 def _list(names: list[str], limit: int = 40) -> str:
     if len(names) > limit:
         return ", ".join(names[:limit]) + f", ... ({len(names)} in all)"
@@ -158,6 +169,14 @@ class _Checker:
                                f"set only on parameters and inputs: "
                                f"{_list(iface.vector_names(*_SETTABLE))}")
                 return None
+            if fv.type == "Enumeration":
+                value_of = _item_value(fv, v)
+                if value_of is None:
+                    self.add(path, f"{comp}.{n} is an Enumeration; got {v!r}, expected one of "
+                                   f"its item names: {_list([repr(i) for i in fv.items or {}])}")
+                    return None
+                out[n] = value_of
+                continue
             if not _type_ok(fv.type, v):
                 self.add(path, f"{comp}.{n} is of type {fv.type}; got {v!r} "
                                f"({type(v).__name__})")

@@ -310,6 +310,15 @@ class Variable:
     variability: str
     unit: str | None
     start: Any
+    # Enumeration: item name -> integer value (scenarios write names, the FMU gets values)
+    items: dict[str, int] | None = None
+
+    def item_name(self, value: int) -> str | None:
+        """The item name of an Enumeration value (None: not an item, or not an Enumeration)."""
+        for name, v in (self.items or {}).items():
+            if v == value:
+                return name
+        return None
 
 
 @dataclass
@@ -366,9 +375,12 @@ def read_interface(fmu_path: str | Path) -> ModelInterface:
         unit = getattr(v, "unit", None)
         if unit is None and getattr(v, "declaredType", None) is not None:
             unit = getattr(v.declaredType, "unit", None)
+        items = None
+        if v.type == "Enumeration" and getattr(v, "declaredType", None) is not None:
+            items = {it.name: int(it.value) for it in v.declaredType.items}
         variables[v.name] = Variable(
             name=v.name, vr=int(v.valueReference), type=v.type, causality=v.causality,
-            variability=v.variability, unit=unit or None, start=v.start,
+            variability=v.variability, unit=unit or None, start=v.start, items=items,
         )
     ident = md.coSimulation.modelIdentifier if md.coSimulation is not None else None
     return ModelInterface(

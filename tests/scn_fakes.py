@@ -18,6 +18,12 @@ from remus_cosim.scenarios.schema import ModelInterface, Variable
 
 # (name, causality, variability, type, unit, start)
 V6 = range(1, 7)
+
+
+def ENUM(*items: str) -> tuple[str, ...]:  # noqa: N802 (reads like a type in the tables)
+    """An Enumeration variable's type in the tables below: its item names, values 1..n."""
+    return ("Enumeration", *items)
+
 FAKE_MODELS = {
     "RemusPlant": (
         [(f"tau_ext[{i}]", "input", "continuous", "Real", "N", 0.0) for i in V6]
@@ -27,7 +33,8 @@ FAKE_MODELS = {
         + [(f"eta[{i}]", "output", "continuous", "Real", "m", None) for i in V6]
         + [(f"nu[{i}]", "output", "continuous", "Real", "m/s", None) for i in V6]
         + [("speed", "output", "continuous", "Real", "m/s", None),
-           ("model", "parameter", "fixed", "String", None, "6dof"),
+           ("dynamics", "parameter", "fixed", ENUM("6dof", "paper_diving", "paper_steering"),
+            None, "6dof"),
            ("substeps", "parameter", "fixed", "Integer", None, 1),
            ("drag_scale", "parameter", "tunable", "Real", None, 1.0)]
         + [(f"eta0[{i}]", "parameter", "fixed", "Real", "m", 0.0) for i in V6]
@@ -39,13 +46,15 @@ FAKE_MODELS = {
         + [("rudder", "output", "continuous", "Real", "rad", None),
            ("propeller_rpm", "output", "continuous", "Real", "rad/s", None),
            ("W_norm", "output", "continuous", "Real", None, None),
-           ("mode", "parameter", "fixed", "String", None, "paper_steering"),
+           ("mode", "parameter", "fixed", ENUM("paper_steering", "paper_diving", "auv_6dof"),
+            None, "paper_steering"),
            ("Gamma", "parameter", "fixed", "Real", None, 15.0)]
     ),
     "Reference": (
         [(f"eta_d[{i}]", "output", "continuous", "Real", "m", None) for i in V6]
         + [(f"pos[{i}]", "output", "continuous", "Real", "m", None) for i in range(1, 4)]
-        + [("trajectory", "parameter", "fixed", "String", None, "circle")]
+        + [("trajectory", "parameter", "fixed", ENUM("circle", "constant", "step"), None,
+            "circle")]
     ),
     "Bare": [("trim", "input", "continuous", "Real", None, None),
              ("y", "output", "continuous", "Real", None, None)],
@@ -53,9 +62,18 @@ FAKE_MODELS = {
 
 
 def model_description_xml(model: str, variables) -> str:
-    rows, outputs = [], []
+    rows, outputs, types = [], [], []
     for i, (name, caus, var, typ, unit, start) in enumerate(variables, start=1):
         attrs = ""
+        if isinstance(typ, tuple):  # Enumeration: a SimpleType, start as the item's value
+            items = typ[1:]
+            typ = "Enumeration"
+            types.append(f'    <SimpleType name="{name}_items"><Enumeration>'
+                         + "".join(f'<Item name="{it}" value="{k}"/>'
+                                   for k, it in enumerate(items, 1))
+                         + "</Enumeration></SimpleType>")
+            attrs += f' declaredType="{name}_items"'
+            start = items.index(start) + 1
         if unit:
             attrs += f" unit={quoteattr(unit)}"
         if start is not None:
@@ -72,6 +90,7 @@ def model_description_xml(model: str, variables) -> str:
         f'<fmiModelDescription fmiVersion="2.0" modelName="{model}" guid="{{fake-{model}}}" '
         'generationTool="tests.fakes" variableNamingConvention="structured">',
         f'  <CoSimulation modelIdentifier="{model}"/>',
+        *(["  <TypeDefinitions>", *types, "  </TypeDefinitions>"] if types else []),
         "  <ModelVariables>", *rows, "  </ModelVariables>",
         "  <ModelStructure>", "    <Outputs>", *outputs, "    </Outputs>",
         "  </ModelStructure>", "</fmiModelDescription>", ""])

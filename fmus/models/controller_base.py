@@ -134,7 +134,7 @@ class ControllerSlave(PortSlave):
         raise NotImplementedError
 
     def channels(self) -> tuple[int, ...]:
-        return MODE_CHANNELS[self.v["mode"]]
+        return MODE_CHANNELS[self.item("mode")]
 
     def common_options(self) -> dict:
         v = self.v

@@ -16,7 +16,7 @@ from remus_cosim.plant.current import ConstantCurrent, GaussMarkovCurrent, Sched
 from ..base import PortSlave, grid_time
 from ..ports import NED_LABELS, Port, vector
 
-MODELS = ("constant", "gauss_markov", "schedule")
+CURRENT_MODELS = ("constant", "gauss_markov", "schedule")
 N_ROWS = 8  # schedule rows offered as parameters
 _GM = GaussMarkovCurrent()
 _ROWS = [f"row {k}" for k in range(1, N_ROWS + 1)]
@@ -41,8 +41,9 @@ interpolated ("linear").</li></ul>
         *vector("current_ned", "output", NED_LABELS, "m/s", "Ocean current velocity, NED"),
         Port("current_speed", "output", "Horizontal current speed V", unit="m/s"),
         Port("current_direction", "output", f"Current direction beta, {DIRECTION}", unit="rad"),
-        Port("model", "parameter", "Current model: " + ", ".join(f'"{m}"' for m in MODELS),
-             type="String", start="constant", choices=MODELS),
+        Port("current_model", "parameter",
+             "Current model: " + ", ".join(f'"{m}"' for m in CURRENT_MODELS),
+             type="Enumeration", start="constant", choices=CURRENT_MODELS),
         Port("speed", "parameter", "Speed V (constant) or mean speed (gauss_markov)",
              unit="m/s", start=0.0, min=0.0),
         Port("direction", "parameter", f"Direction (constant) or mean direction "
@@ -72,16 +73,17 @@ interpolated ("linear").</li></ul>
         *vector("schedule_vertical", "parameter", _ROWS, "m/s",
                 "Schedule row vertical current, positive down", start=0.0),
         Port("interpolation", "parameter", 'Schedule between rows: "hold" or "linear"',
-             type="String", start="hold", choices=("hold", "linear")),
+             type="Enumeration", start="hold", choices=("hold", "linear")),
     )
     DEFAULT_EXPERIMENT = (0.0, 100.0, 0.1)
 
     def make_model(self):
         v = self.v
-        if v["model"] == "constant":
+        model = self.item("current_model")
+        if model == "constant":
             return ConstantCurrent(speed=v["speed"], direction=v["direction"],
                                    vertical=v["vertical"])
-        if v["model"] == "gauss_markov":
+        if model == "gauss_markov":
             return GaussMarkovCurrent(
                 mean_speed=v["speed"], speed_sigma=v["speed_sigma"],
                 speed_time_constant=v["speed_time_constant"], mean_direction=v["direction"],
@@ -92,7 +94,7 @@ interpolated ("linear").</li></ul>
         rows = tuple((v[f"schedule_t[{k}]"], v[f"schedule_speed[{k}]"],
                       v[f"schedule_direction[{k}]"], v[f"schedule_vertical[{k}]"])
                      for k in range(1, n + 1))
-        return ScheduledCurrent(rows=rows, interpolation=v["interpolation"])
+        return ScheduledCurrent(rows=rows, interpolation=self.item("interpolation"))
 
     def setup(self) -> None:
         self.model = self.make_model()

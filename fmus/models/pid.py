@@ -53,7 +53,7 @@ actuators as in RbfSmcController.</p>
 """
     PORTS = (
         *CONTROLLER_IO,
-        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="String",
+        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="Enumeration",
              start="paper_steering", choices=MODES),
         *_gain("Kp", "Proportional gain of the channel in this slot (N/m or N m/rad)"),
         *_gain("Ki", "Integral gain (N/(m s) or N m/(rad s))"),
@@ -63,7 +63,7 @@ actuators as in RbfSmcController.</p>
     )
 
     def make_controller(self) -> Pid:
-        mode = self.v["mode"]
+        mode = self.item("mode")
         ch = self.channels()
         gains = {k: per_dof(self.vec(k), ch, PID_PRESETS[mode][k], k) for k in ("Kp", "Ki", "Kd")}
         return Pid(mode=mode, **gains, e_max=self.e_max(PID_PRESETS[mode].get("e_max")),

@@ -65,7 +65,7 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
 """
     PORTS = (
         *CONTROLLER_IO,
-        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="String",
+        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="Enumeration",
              start="paper_steering", choices=MODES),
         *_gain("Lambda", "1/s", "Sliding-surface slope Lambda of the channel in this slot"),
         *_gain("Kv", "1", "Gain Kv on s (N s/m or N m s/rad)"),
@@ -82,17 +82,17 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
         Port("rbf_input", "parameter", 'Network input per channel: "e_de" = [e_i, de_i] '
              '(paper Sec. 3.2, the presets), "full" = [e_i, de_i, eta_d_i, deta_d_i, '
              'ddeta_d_i] / rbf_input_scale (paper Sec. 4); centres then get 5 equal rows',
-             type="String", start="e_de", choices=RBF_INPUTS),
+             type="Enumeration", start="e_de", choices=RBF_INPUTS),
         *vector("rbf_input_scale", "parameter",
                 ("e", "de", "eta_d", "eta_d_dot", "eta_d_ddot"), "1",
                 'Divisor of each network input with rbf_input = "full" (e.g. the reference '
                 "amplitudes)", start=1.0, min=0.0),
         Port("robust", "parameter", "Robust term shape: preset, " + ", ".join(ROBUST_TERMS),
-             type="String", start="preset", choices=("preset", *ROBUST_TERMS)),
+             type="Enumeration", start="preset", choices=("preset", *ROBUST_TERMS)),
         Port("phi", "parameter", "Boundary-layer width of sat/tanh (units of s); -1: preset",
              unit="1", start=PRESET, min=PRESET),
         Port("leakage", "parameter", "Weight leakage: preset, " + ", ".join(LEAKAGES),
-             type="String", start="preset", choices=("preset", *LEAKAGES)),
+             type="Enumeration", start="preset", choices=("preset", *LEAKAGES)),
         Port("sigma", "parameter", "Leakage rate sigma (with leakage sigma or e)", unit="1",
              start=0.0, min=0.0),
         Port("W_max", "parameter", "Projection bound on ||W||_F; 0: none", unit="1", start=0.0,
@@ -104,7 +104,7 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
 
     def make_controller(self) -> RbfSmc:
         v = self.v
-        mode = v["mode"]
+        mode = self.item("mode")
         base = PRESETS[mode]
         ch = self.channels()
         kw = {k: per_dof(self.vec(k), ch, getattr(base, k), k)
@@ -114,7 +114,7 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
             else v["centre_span"]
         if v["centre_span"] < 0 and v["centre_span"] != PRESET:
             raise ParameterProblem(f"parameter centre_span = {v['centre_span']!r} is negative")
-        full = v["rbf_input"] == "full"
+        full = self.item("rbf_input") == "full"
         rows = 5 if full else 2
         if v["n_nodes"] == 0 and v["centre_span"] == PRESET and not full:
             kw["centres"] = base.centres  # exactly the preset's
@@ -122,7 +122,7 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
             kw["centres"] = paper_centres(np.linspace(-span, span, n), rows)
         else:
             kw["centres"] = paper_centres(np.zeros(1), rows)
-        kw["rbf_input"] = v["rbf_input"]
+        kw["rbf_input"] = self.item("rbf_input")
         if full:
             scale = self.vec("rbf_input_scale")
             if np.any(scale <= 0):
@@ -135,9 +135,10 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
             kw["widths"] = base.widths
         else:  # the presets use one width for every node
             kw["widths"] = float(np.atleast_1d(base.widths)[0])
-        kw["robust"] = base.robust if v["robust"] == "preset" else v["robust"]
+        robust, leakage = self.item("robust"), self.item("leakage")
+        kw["robust"] = base.robust if robust == "preset" else robust
         kw["phi"] = base.phi if v["phi"] == PRESET else v["phi"]
-        kw["leakage"] = base.leakage if v["leakage"] == "preset" else v["leakage"]
+        kw["leakage"] = base.leakage if leakage == "preset" else leakage
         kw["sigma"] = v["sigma"]
         kw["W_max"] = v["W_max"] or None
         kw["W0"] = v["W0"]

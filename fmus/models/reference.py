@@ -65,7 +65,7 @@ switching within accept_radius): psi_d from line-of-sight guidance on the measur
                 "Second time derivative of eta_d (analytic)"),
         Port("u_d", "output", "Surge speed reference", unit="m/s"),
         Port("trajectory", "parameter", "Shape: " + ", ".join(f'"{n}"' for n in TRAJECTORIES),
-             type="String", start="circle", choices=tuple(TRAJECTORIES)),
+             type="Enumeration", start="circle", choices=tuple(TRAJECTORIES)),
         Port("radius", "parameter", "Circle radius R (circle, helix, los_circle; paper 10 m)",
              unit="m", start=10.0, min=0.0),
         Port("omega", "parameter", "Angular rate of the circle (paper 0.2 rad/s as printed)",
@@ -108,7 +108,7 @@ switching within accept_radius): psi_d from line-of-sight guidance on the measur
 
     def make_trajectory(self):
         v = self.v
-        name = v["trajectory"]
+        name = self.item("trajectory")
         u = None if v["u_d_set"] == AUTO else v["u_d_set"]
         if v["u_d_set"] < 0 and u is not None:
             raise ParameterProblem(f"parameter u_d_set = {u!r} is negative")
@@ -159,7 +159,7 @@ switching within accept_radius): psi_d from line-of-sight guidance on the measur
             ref = self.traj.evaluate(t, self.vec("eta"))
         else:
             state, ref = self.traj.step(self.ref_state, t, self.vec("eta"))
-        if self.v["trajectory"] == "waypoints" and self.v["u_d_set"] != AUTO:
+        if self.item("trajectory") == "waypoints" and self.v["u_d_set"] != AUTO:
             ref.u_d = self.v["u_d_set"]
         if not (all_finite(ref.eta_d, ref.eta_d_dot, ref.eta_d_ddot)
                 and math.isfinite(ref.u_d)):

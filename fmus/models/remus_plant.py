@@ -1,10 +1,12 @@
 """RemusPlant: Prestero's REMUS (6-DOF) or the paper's reduced diving/steering models.
 
-Thin slave over ``plant``: ``model`` picks the plant class, ``parameter_set``
-the coefficient file, and every coefficient is also an FMU parameter.
-Coefficient rule: a coefficient parameter left at its start value (the
-value of the default set, prestero2001) takes the value of the chosen
-``parameter_set``; one set to any other value overrides it.
+Thin slave over ``plant``: ``dynamics`` picks the plant class,
+``parameter_set`` one of the shipped coefficient sets, and every coefficient
+is also an FMU parameter. Coefficient rule: a coefficient parameter left at
+its start value (the value of the default set, prestero2001) takes the
+value of the chosen ``parameter_set``; one set to any other value overrides
+it. A coefficient file of one's own is read by the scenario (its
+``parameter_file`` key, docs/scenarios.md) into these coefficient parameters.
 """
 
 from __future__ import annotations
@@ -15,7 +17,8 @@ from ..base import ParameterProblem
 from ..ports import Port, fmi_unit
 from .plant_base import PLANT_COMMON_PARAMETERS, PLANT_IO, PlantSlave
 
-MODELS = ("6dof", "paper_diving", "paper_steering")
+DYNAMICS = ("6dof", "paper_diving", "paper_steering")
+SETS = tuple(available_sets())
 _DEFAULT = load_parameter_set(DEFAULT_SET)
 # The shipped sets are read at import: a later instance in the same process
 # reuses this module, whose extracted folder the importer may have deleted.
@@ -37,13 +40,13 @@ def _coefficient_port(name: str) -> Port:
 
 class RemusPlant(PlantSlave):
     MODEL_DESCRIPTION = ("REMUS 100 AUV plant: Prestero's 6-DOF coefficient model, or the "
-                         "paper's reduced diving or steering model (parameter model)")
+                         "paper's reduced diving or steering model (parameter dynamics)")
     DOC_EQUATIONS = """
-<p>6-DOF (model = "6dof"): Prestero (2001) coefficient model,
+<p>6-DOF (dynamics = "6dof"): Prestero (2001) coefficient model,
 <code>M nu_dot + C(nu) nu + D(nu) nu + g(eta) = tau_fins + tau_prop + tau_ext</code>,
 <code>eta_dot = J(eta) nu</code>, hydrodynamics on the velocity relative to the water
 <code>nu_r = nu - nu_c</code>; fins and propeller with limits and first-order lags.</p>
-<p>Paper diving (model = "paper_diving", paper eq. 6 as read in the project): states
+<p>Paper diving (dynamics = "paper_diving", paper eq. 6 as read in the project): states
 [z, theta, w, q] at constant surge speed u_nominal; reads tau_ext[3], tau_ext[5].
 Paper steering ("paper_steering", eq. 5): planar surge-sway point mass [x, y, u, v],
 J = I; reads tau_ext[1], tau_ext[2]. Every other state is held at its initial value.</p>
@@ -52,11 +55,11 @@ step, inputs held over the step. See plant/ docstrings for the full equations.</
 """
     PORTS = (
         *PLANT_IO,
-        Port("model", "parameter", "Plant model: " + ", ".join(f'"{m}"' for m in MODELS),
-             type="String", start="6dof", choices=MODELS),
+        Port("dynamics", "parameter", "Plant model: " + ", ".join(f'"{m}"' for m in DYNAMICS),
+             type="Enumeration", start="6dof", choices=DYNAMICS),
         Port("parameter_set", "parameter",
-             "Coefficient set: a shipped name (prestero2001, prestero2001_printed) or a path "
-             "to a TOML file", type="String", start=DEFAULT_SET),
+             "Shipped coefficient set the coefficients left at their start value take: "
+             + ", ".join(SETS), type="Enumeration", start=DEFAULT_SET, choices=SETS),
         Port("u_nominal", "parameter", "Constant surge speed of the paper diving model",
              unit="m/s", start=1.5),
         *PLANT_COMMON_PARAMETERS,
@@ -65,13 +68,12 @@ step, inputs held over the step. See plant/ docstrings for the full equations.</
 
     def params(self):
         """The coefficient set chosen by parameter_set, with the overriding parameters."""
-        name = self.v["parameter_set"]
-        base = _SHIPPED[name] if name in _SHIPPED else load_parameter_set(name)
+        base = _SHIPPED[self.item("parameter_set")]
         overrides = {n: self.v[n] for n in COEFFICIENTS if self.v[n] != getattr(_DEFAULT, n)}
         return base.replace(**overrides) if overrides else base
 
     def make_plant(self):
-        model, n = self.v["model"], self.v["substeps"]
+        model, n = self.item("dynamics"), self.v["substeps"]
         params = self.params()
         if model == "paper_diving":
             from remus_cosim.plant.paper_models import PaperDivingPlant
@@ -82,6 +84,6 @@ step, inputs held over the step. See plant/ docstrings for the full equations.</
         try:
             from remus_cosim.plant.remus6dof import Remus6DOFPlant
         except ImportError as exc:
-            raise ParameterProblem(f"parameter model = {model!r}: the 6-DOF plant is not "
+            raise ParameterProblem(f"parameter dynamics = {model!r}: the 6-DOF plant is not "
                                    f"available in this build ({exc})") from None
         return Remus6DOFPlant(params, substeps=n)

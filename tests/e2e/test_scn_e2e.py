@@ -194,7 +194,8 @@ def test_ocean_current_fmu_equals_the_plant_start_value(run):
     """The constant OceanCurrent component gives the same run as the start value."""
     short = ("--set", "simulation.stop=30.0")
     a = run("remus6dof_depth_heading", *short)
-    b = run("remus6dof_depth_heading_gauss_markov", *short, "--set", 'current.model="constant"')
+    b = run("remus6dof_depth_heading_gauss_markov", *short,
+            "--set", 'current.current_model="constant"')
     cols_a, da = read_csv(a / "results.csv")
     cols_b, db = read_csv(b / "results.csv")
     _, cur = column(b, "current.current_ned[1]")

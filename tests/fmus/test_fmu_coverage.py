@@ -19,7 +19,7 @@ from remus_cosim.plant.params import COEFFICIENTS
 pytestmark = pytest.mark.fmu
 
 NOT_PORTS = {
-    "mode": "the String parameter mode",
+    "mode": "the Enumeration parameter mode",
     "channels": "fixed by mode",
     "name": "a label, not physics",
     "centres": "n_nodes and centre_span (the paper's layout: equal rows, evenly spaced)",

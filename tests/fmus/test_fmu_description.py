@@ -107,3 +107,48 @@ def test_unknown_model_is_a_build_error(tmp_path):
     with pytest.raises(BuildError, match="unknown FMU.*NoSuchModel.*known: "):
         build_all(tmp_path, ["NoSuchModel"])
     assert set(MODELS) >= set(ALL)
+
+
+# ------------------------------------------------------------------ portability (issue 13)
+def _port_table(model):
+    import importlib
+
+    spec = MODELS[model]
+    return getattr(importlib.import_module(f"remus_cosim.fmus.models.{spec.module}"),
+                   model).PORTS
+
+
+@pytest.mark.parametrize("model", ALL)
+def test_no_string_variable_and_none_named_model(fmu_paths, model):
+    # OMSimulator ignores String start values and breaks on a variable named "model"
+    md = read_model_description(str(fmu_paths[model]))
+    assert [v.name for v in md.modelVariables if v.type == "String"] == []
+    assert "model" not in {v.name.split("[")[0] for v in md.modelVariables}
+
+
+@pytest.mark.parametrize("model", ALL)
+def test_enumerations_declare_their_items_in_table_order(fmu_paths, model):
+    md = read_model_description(str(fmu_paths[model]))
+    by_name = {v.name: v for v in md.modelVariables}
+    enums = [p for p in _port_table(model) if p.type == "Enumeration"]
+    for p in enums:
+        v = by_name[p.name]
+        assert v.type == "Enumeration" and v.declaredType is not None, p.name
+        items = [(it.name, int(it.value)) for it in v.declaredType.items]
+        assert items == [(c, i) for i, c in enumerate(p.choices, 1)], p.name
+        # the start is the item's value, not its position from 0 nor the name
+        assert int(v.start) == p.choices.index(p.start) + 1, p.name
+    expected = {"RemusPlant": {"dynamics", "parameter_set"}, "RemusFossenPlant": set(),
+                "OceanCurrent": {"current_model", "interpolation"}, "Reference": {"trajectory"},
+                "RbfSmcController": {"mode", "rbf_input", "robust", "leakage"},
+                "PidController": {"mode"}, "ComputedTorqueController": {"mode", "parameter_set"}}
+    assert {p.name for p in enums} == expected[model]
+
+
+def test_enumeration_is_read_and_written_with_the_integer_functions(make):
+    inst = make("RemusPlant", dynamics="paper_steering")
+    vr = inst.vars["dynamics"].valueReference
+    assert inst.slave.getInteger([vr]) == [3]
+    assert inst.get("dynamics") == "paper_steering"
+    inst2 = make("RemusPlant", instance="default")
+    assert inst2.get("dynamics") == "6dof"  # start value 1

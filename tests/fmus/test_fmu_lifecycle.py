@@ -13,7 +13,7 @@ H = 0.05
 
 # per FMU: start values and inputs that make every internal state move
 CASES = {
-    "RemusPlant": ({"model": "6dof", "nu0": [1.5, 0, 0, 0, 0, 0]},
+    "RemusPlant": ({"dynamics": "6dof", "nu0": [1.5, 0, 0, 0, 0, 0]},
                    {"rudder": 0.1, "stern_plane": 0.05, "propeller_rpm": 1500.0,
                     "current_ned": [0.2, 0.1, 0.0]}),
     "RemusFossenPlant": ({"nu0": [1.5, 0, 0, 0, 0, 0]},
@@ -26,7 +26,7 @@ CASES = {
     "ComputedTorqueController": ({"mode": "paper_diving"},
                                  {"eta": [0, 0, 0.5, 0, 0.1, 0], "nu": [0, 0, 0.2, 0, 0.1, 0]}),
     "Reference": ({"trajectory": "circle"}, {}),
-    "OceanCurrent": ({"model": "gauss_markov", "speed_time_constant": 1.0,
+    "OceanCurrent": ({"current_model": "gauss_markov", "speed_time_constant": 1.0,
                       "direction_time_constant": 1.0, "seed": 3}, {}),
 }
 
@@ -79,11 +79,11 @@ def test_reset_gives_a_fresh_instance(make, model):
 def test_several_instances_interleaved_run_independently(make):
     alone = {}
     for model in ("6dof", "paper_diving"):
-        i = make("RemusPlant", instance=f"alone_{model}", model=model,
+        i = make("RemusPlant", instance=f"alone_{model}", dynamics=model,
                  nu0=[1.5, 0, 0.1, 0, 0.05, 0])
         alone[model] = run(i, 5, {"tau_ext": [1, 2, 3, 0, 0.5, 0.2], "stern_plane": 0.05})
-    a = make("RemusPlant", instance="a", model="6dof", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
-    b = make("RemusPlant", instance="b", model="paper_diving", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
+    a = make("RemusPlant", instance="a", dynamics="6dof", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
+    b = make("RemusPlant", instance="b", dynamics="paper_diving", nu0=[1.5, 0, 0.1, 0, 0.05, 0])
     ra, rb = [], []
     for k in range(5):
         for inst, rows in ((a, ra), (b, rb)):
@@ -114,8 +114,12 @@ def init_failure(make, model, /, **start):
 @pytest.mark.parametrize("model, start, text", [
     ("RemusPlant", {"m": math.nan}, "parameter m = nan is not finite"),
     ("RemusPlant", {"m": -30.0}, "parameter m = -30.0 is below its minimum 0.0"),
-    ("RemusPlant", {"model": "7dof"}, "parameter model = '7dof' is not one of"),
-    ("RemusPlant", {"parameter_set": "nope"}, "unknown parameter set 'nope'"),
+    # an Enumeration's integer outside its items (0 is not an item: they count from 1)
+    ("RemusPlant", {"dynamics": 4}, 'parameter dynamics = 4 is not one of its items '
+     '1 = "6dof", 2 = "paper_diving", 3 = "paper_steering"'),
+    ("RemusPlant", {"parameter_set": 0}, "parameter parameter_set = 0 is not one of its items "
+     '1 = "prestero2001", 2 = "prestero2001_printed"'),
+    ("OceanCurrent", {"interpolation": -1}, "parameter interpolation = -1 is not one of"),
     ("RemusPlant", {"substeps": 0}, "parameter substeps = 0 is below its minimum 1"),
     ("RemusFossenPlant", {"length": -1.6}, "length: must be > 0, got -1.6"),
     ("RbfSmcController", {"Gamma": [-5.0, -1, -1, -1, -1, -1]},
@@ -124,7 +128,7 @@ def init_failure(make, model, /, **start):
     ("PidController", {"Kp": [-0.5, -1, -1, -1, -1, -1]},
      "parameter Kp[1] = -0.5 is negative"),
     ("Reference", {"radius": -3.0}, "parameter radius = -3.0 is below its minimum 0.0"),
-    ("OceanCurrent", {"model": "gauss_markov", "speed": 2.0, "max_speed": 1.0},
+    ("OceanCurrent", {"current_model": "gauss_markov", "speed": 2.0, "max_speed": 1.0},
      "max_speed (1.0) must be >= mean_speed (2.0)"),
 ])
 def test_impossible_parameter_fails_initialisation_with_a_message(make, model, start, text):
@@ -134,8 +138,8 @@ def test_impossible_parameter_fails_initialisation_with_a_message(make, model, s
 
 
 def test_nan_input_refuses_the_step_and_keeps_the_state(make):
-    inst = make("RemusPlant", model="paper_diving", nu0=[0, 0, 0.2, 0, 0.1, 0])
-    ref = make("RemusPlant", instance="ref", model="paper_diving", nu0=[0, 0, 0.2, 0, 0.1, 0])
+    inst = make("RemusPlant", dynamics="paper_diving", nu0=[0, 0, 0.2, 0, 0.1, 0])
+    ref = make("RemusPlant", instance="ref", dynamics="paper_diving", nu0=[0, 0, 0.2, 0, 0.1, 0])
     inst.set(tau_ext=[0, 0, math.nan, 0, 0, 0])
     with pytest.raises(FMICallException) as exc:
         inst.slave.doStep(0.0, H)
@@ -148,7 +152,7 @@ def test_nan_input_refuses_the_step_and_keeps_the_state(make):
 
 
 def test_diverging_state_is_discarded_with_a_message(make):
-    inst = make("RemusPlant", model="paper_steering", divergence_limit=50.0)
+    inst = make("RemusPlant", dynamics="paper_steering", divergence_limit=50.0)
     inst.set(tau_ext=[1e6, 0, 0, 0, 0, 0])
     eta_before = inst.get("eta")
     with pytest.raises(FMICallException) as exc:

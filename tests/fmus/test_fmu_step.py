@@ -53,7 +53,7 @@ def assert_plant_outputs(inst, y):
 ])
 def test_remus_plant_step_equals_library(make, model, lib):
     eta0 = ETA0.copy()
-    inst = make("RemusPlant", model=model, eta0=eta0, nu0=NU0, substeps=3, **FMU_INPUTS)
+    inst = make("RemusPlant", dynamics=model, eta0=eta0, nu0=NU0, substeps=3, **FMU_INPUTS)
     plant = lib(load_parameter_set(), 3)
     x0 = plant.initial_state(eta0, NU0)
     assert_plant_outputs(inst, plant.outputs(x0, plant_inputs()))
@@ -67,7 +67,7 @@ def test_remus_plant_step_equals_library(make, model, lib):
 
 
 def test_remus_plant_parameter_set_and_coefficient_override(make):
-    inst = make("RemusPlant", model="6dof", parameter_set="prestero2001_printed", m=40.0,
+    inst = make("RemusPlant", dynamics="6dof", parameter_set="prestero2001_printed", m=40.0,
                 M_qdot=-5.5, eta0=ETA0, nu0=NU0, **FMU_INPUTS)
     params = load_parameter_set("prestero2001_printed").replace(m=40.0, M_qdot=-5.5)
     plant = Remus6DOFPlant(params)
@@ -212,14 +212,14 @@ def test_reference_los_uses_the_measured_position(make):
 
 # ------------------------------------------------------------------ ocean current
 @pytest.mark.parametrize("fmu_params, lib", [
-    ({"model": "constant", "speed": 0.3, "direction": 1.0, "vertical": 0.01},
+    ({"current_model": "constant", "speed": 0.3, "direction": 1.0, "vertical": 0.01},
      lambda: ConstantCurrent(0.3, 1.0, 0.01)),
-    ({"model": "gauss_markov", "speed": 0.4, "speed_sigma": 0.1, "speed_time_constant": 5.0,
+    ({"current_model": "gauss_markov", "speed": 0.4, "speed_sigma": 0.1, "speed_time_constant": 5.0,
       "direction": 0.5, "direction_sigma": 0.3, "direction_time_constant": 8.0, "seed": 7},
      lambda: GaussMarkovCurrent(
          mean_speed=0.4, speed_sigma=0.1, speed_time_constant=5.0, mean_direction=0.5,
          direction_sigma=0.3, direction_time_constant=8.0, seed=7)),
-    ({"model": "schedule", "schedule_count": 3, "schedule_t": [0, 0.05, 0.1, 0, 0, 0, 0, 0],
+    ({"current_model": "schedule", "schedule_count": 3, "schedule_t": [0, 0.05, 0.1, 0, 0, 0, 0, 0],
       "schedule_speed": [0.1, 0.2, 0.3, 0, 0, 0, 0, 0], "interpolation": "linear",
       "schedule_direction": [0, 1, 2, 0, 0, 0, 0, 0]},
      lambda: ScheduledCurrent(
@@ -237,7 +237,7 @@ def test_ocean_current_equals_library(make, fmu_params, lib):
         np.testing.assert_allclose(inst.get("current_ned"), c, **TOL)
         assert inst.get("current_speed") == pytest.approx(state.speed, abs=1e-12)
         seen.append(c)
-    assert fmu_params["model"] == "constant" or np.ptp(np.array(seen)[:, 0]) > 0
+    assert fmu_params["current_model"] == "constant" or np.ptp(np.array(seen)[:, 0]) > 0
 
 
 def test_reference_switches_on_the_nanosecond_grid(make):

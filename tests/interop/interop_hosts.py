@@ -125,6 +125,7 @@ def reference_jacobi(fmus: dict[str, str], starts: dict[str, dict], connections,
             for var, value in values.items():
                 vr, typ = vrs[comp][var]
                 setter = {"Real": inst[comp].setReal, "Integer": inst[comp].setInteger,
+                          "Enumeration": inst[comp].setInteger,
                           "Boolean": inst[comp].setBoolean, "String": inst[comp].setString}[typ]
                 setter([vr], [value])
         for s in inst.values():

@@ -69,7 +69,7 @@ def current_case():
     state = model.initial_state()
     for k in range(N):
         state, c = model.step(state, H, t_new=(k + 1) * H)
-    return ({"model": "gauss_markov", "speed": 0.3, "speed_time_constant": 2.0, "seed": 11},
+    return ({"current_model": "gauss_markov", "speed": 0.3, "speed_time_constant": 2.0, "seed": 11},
             dict(zip(_vec("current_ned", 3), c, strict=True)))
 
 

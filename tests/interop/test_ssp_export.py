@@ -21,6 +21,7 @@ from remus_cosim.runner.export import (
     export_notes,
     export_ssp,
 )
+from remus_cosim.scenarios.schema import load_scenario
 
 pytestmark = pytest.mark.interop
 
@@ -191,10 +192,48 @@ def test_step_multiples_and_notes(toy_scenario, tmp_path):
             for s in osp.findall(f"{{{OSP_IS_NS}}}Simulators/{{{OSP_IS_NS}}}Simulator")}
     assert sims == {"plant": "0.01", "ctrl": "0.03"}
     notes = export_notes(sc)
-    assert len(notes) == 2
+    assert len(notes) == 4
     assert "gauss-seidel" in notes[0] and "Jacobi" in notes[0]
     assert "ctrl" in notes[1] and "Ecos" in notes[1]
-    assert export_notes(toy_scenario) == []
+    # the toy (an FMU from elsewhere) still has a String parameter named "model"
+    assert export_notes(toy_scenario) == notes[2:]
+    assert "String connectors ['plant.model']" in notes[2] and "OMSimulator" in notes[2]
+    assert "named 'model' ['plant.model']" in notes[3]
+
+
+def test_omsimulator_annotation_carries_the_fixed_step(archive, toy_scenario):
+    ssd = etree.fromstring(archive["SystemStructure.ssd"])
+    ann = ssd.findall("ssd:System/ssd:Annotations/ssc:Annotation", NS)
+    assert [a.get("type") for a in ann] == ["org.openmodelica"]
+    master = ann[0].find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", NS)
+    assert master.get("description") == "oms-ma"
+    assert float(master.get("stepSize")) == toy_scenario.simulation.step
+    # OMSimulator (pugixml) looks elements up by their prefixed name
+    text = archive["SystemStructure.ssd"].decode()
+    assert "<oms:FixedStepMaster " in text and "<oms:SimulationInformation>" in text
+
+
+def test_enumerations_are_written_as_integers(tmp_path):
+    """libcosim's SSP reader stops at ssc:Enumeration / ssv:Enumeration; OSP-IS has none."""
+    from remus_cosim.fmus.testing import built_fmus
+    from remus_cosim.scenarios import SHIPPED_DIR
+
+    fmus = built_fmus(tmp_path / "fmus")
+    sc = load_scenario(SHIPPED_DIR / "paper_steering.toml",
+                       fmu_dir=next(iter(fmus.values())).parent)
+    with zipfile.ZipFile(export_ssp(sc, tmp_path / "p.ssp")) as z:
+        ssd_text = z.read("SystemStructure.ssd")
+        osp = etree.fromstring(z.read("OspSystemStructure.xml"))
+    ssd = etree.fromstring(ssd_text)
+    assert b"Enumeration" not in ssd_text
+    plant = ssd.find(".//ssd:Component[@name='plant']", NS)
+    con = plant.find("ssd:Connectors/ssd:Connector[@name='dynamics']", NS)
+    assert [etree.QName(c).localname for c in con] == ["Integer"]
+    val = plant.find(".//ssv:Parameter[@name='dynamics']/ssv:Integer", NS)
+    assert val.get("value") == "3"  # "paper_steering" is item 3 of RemusPlant.dynamics
+    iv = osp.find(f".//{{{OSP_IS_NS}}}Simulator[@name='reference']/{{{OSP_IS_NS}}}"
+                  f"InitialValues/{{{OSP_IS_NS}}}InitialValue[@variable='trajectory']")
+    assert [(etree.QName(c).localname, c.get("value")) for c in iv] == [("Integer", "1")]
 
 
 def test_output_must_be_an_ssp_file(toy_scenario, tmp_path):

@@ -111,11 +111,12 @@ def test_good_scenario_binds_vectors_to_scalars(tmp_path, fmu_dir):
 def test_set_overrides_start_values_and_simulation(tmp_path, fmu_dir):
     p = write(tmp_path, "ok.toml", BASE)
     sc = load_scenario(p, ["controller.Gamma=50", "simulation.stop=2.0",
-                           'plant.model="paper_diving"'], fmu_dir=fmu_dir)
+                           'plant.dynamics="paper_diving"'], fmu_dir=fmu_dir)
     assert sc.binding.starts["controller"]["Gamma"] == 50.0
-    assert sc.binding.starts["plant"]["model"] == "paper_diving"
+    # an Enumeration is written by item name and bound to the FMU's integer value
+    assert sc.binding.starts["plant"]["dynamics"] == 2
     assert sc.simulation.n_steps == 200
-    assert parse_override("plant.model=paper_diving") == ("plant", "model", "paper_diving")
+    assert parse_override("plant.dynamics=paper_diving") == ("plant", "dynamics", "paper_diving")
     assert parse_override("plant.eta0=[1,2]") == ("plant", "eta0", [1, 2])
 
 
