@@ -13,7 +13,7 @@ A concrete slave declares ``PORTS`` (see ``fmus.ports``), a one-line
   through ``encode`` / ``decode_like``.
 
 The base handles registration and storage (``self.v``: FMI name -> value),
-parameter checks (NaN, min/max, choices) with a log message naming the
+parameter checks (NaN, min/max, the items of a choice) with a log message naming the
 variable and value, NaN inputs (the step is refused: fmi2Discard with a
 message), divergence (fmi2Discard with a message), FMU state get/set and
 serialisation (JSON, so numpy arrays and generators are encoded), and the
@@ -42,13 +42,10 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.variables import Boolean, Integer, Real
 
 from . import __version__
-from .ports import UNITS, Port, base_name, check_table
+from .ports import ITEMS_TOOL, UNITS, Port, base_name, check_table
 
-# pythonfmu 0.7.0 has no Enumeration class: an Enumeration is registered as an
-# Integer (FMI 2.0 reads and writes it with fmi2Get/SetInteger, and pythonfmu's
-# get_integer/set_integer accept only Integer variables); to_xml declares its type.
-_VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "Enumeration": Integer}
-_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "Enumeration": int}
+_VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool}
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
@@ -286,7 +283,7 @@ class PortSlave(Fmi2Slave):
         self.v.update(zip(names, values, strict=False))  # lengths checked above
 
     def item(self, name: str) -> str:
-        """The item name of Enumeration parameter ``name`` (checked at initialisation)."""
+        """The item name of choice parameter ``name`` (checked at initialisation)."""
         p = self._by_name[name]
         item = p.item_name(self.v[name])
         if item is None:  # check_parameters refuses this before setup() runs
@@ -333,7 +330,7 @@ class PortSlave(Fmi2Slave):
                 problems.append(f"parameter {p.name} = {x!r} is below its minimum {p.min!r}")
             if p.max is not None and x > p.max:
                 problems.append(f"parameter {p.name} = {x!r} is above its maximum {p.max!r}")
-            if p.type == "Enumeration" and p.item_name(x) is None:
+            if p.choices is not None and p.item_name(x) is None:
                 problems.append(f"parameter {p.name} = {x!r} is not one of its items "
                                 f"{p.items_text()}")
         return problems
@@ -510,24 +507,24 @@ class PortSlave(Fmi2Slave):
             if factor != 1.0:
                 attrs["factor"] = repr(factor)
             SubElement(el, "BaseUnit", attrs)
-        enums = [p for p in self.PORTS if p.type == "Enumeration"]
-        if enums:
-            types = SubElement(root, "TypeDefinitions")
-            for p in enums:
-                st = SubElement(types, "SimpleType", {"name": p.declared_type,
-                                                      "description": f"Items of {p.name}"})
-                en = SubElement(st, "Enumeration")
-                for i, c in enumerate(p.choices, 1):
-                    SubElement(en, "Item", {"name": c, "value": str(i)})
         cats = SubElement(root, "LogCategories")
         for name, text in self.log_categories.items():
             SubElement(cats, "Category", {"name": name, "description": text})
         t0, t1, h = self.DEFAULT_EXPERIMENT
         SubElement(root, "DefaultExperiment",
                    {"startTime": repr(t0), "stopTime": repr(t1), "stepSize": repr(h)})
+        choices = [p for p in self.PORTS if p.choices is not None]
+        if choices:  # the item names of the choice parameters, for the master (fmus.ports)
+            tool = SubElement(SubElement(root, "VendorAnnotations"), "Tool",
+                              {"name": ITEMS_TOOL})
+            tool = SubElement(tool, "Choices")  # FMI 2.0 allows one element in a Tool
+            for p in choices:
+                el = SubElement(tool, "Items", {"variable": p.name})
+                for i, c in enumerate(p.choices, 1):
+                    SubElement(el, "Item", {"name": c, "value": str(i)})
         mv = SubElement(root, "ModelVariables")
         for vr, p in enumerate(self.PORTS):
-            attrs = {"name": p.name, "valueReference": str(vr), "description": p.description,
+            attrs = {"name": p.name, "valueReference": str(vr), "description": p.fmi_description,
                      "causality": p.causality, "variability": p.fmi_variability}
             if p.fmi_initial is not None:
                 attrs["initial"] = p.fmi_initial
@@ -535,14 +532,12 @@ class PortSlave(Fmi2Slave):
             tattrs: dict[str, str] = {}
             if p.type == "Real":
                 tattrs["unit"] = p.unit
-            if p.type == "Enumeration":
-                tattrs["declaredType"] = p.declared_type
             if p.start is not None:
                 tattrs["start"] = _fmt(p.type, p.default)
-            if p.min is not None:
-                tattrs["min"] = _fmt(p.type, p.min)
-            if p.max is not None:
-                tattrs["max"] = _fmt(p.type, p.max)
+            if p.fmi_min is not None:
+                tattrs["min"] = _fmt(p.type, p.fmi_min)
+            if p.fmi_max is not None:
+                tattrs["max"] = _fmt(p.type, p.fmi_max)
             SubElement(sv, p.type, tattrs)
         ms = SubElement(root, "ModelStructure")
         index = {p.name: i + 1 for i, p in enumerate(self.PORTS)}
@@ -565,7 +560,7 @@ class PortSlave(Fmi2Slave):
 def _fmt(type_: str, x: Any) -> str:
     if type_ == "Real":
         return repr(float(x))
-    if type_ in ("Integer", "Enumeration"):
+    if type_ == "Integer":
         return str(int(x))
     if type_ == "Boolean":
         return "true" if x else "false"

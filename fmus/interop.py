@@ -5,7 +5,7 @@ crashes must not take the caller with it, and the result is judged by the
 JSON file the child writes, never by its exit status alone.
 
 Start values (parameters and the held inputs) are given by name; vectors
-may be given as lists under their base name; an Enumeration by its item
+may be given as lists under their base name; a named choice by its item
 name (``"paper_steering"``), which is handed to the host as its integer. The child steps ``n`` times
 with step ``h`` from t = 0 and writes the requested outputs after the last
 step. Used by tests/interop/test_fmu_*.py and as a command line::
@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from fmpy import read_model_description
+
+from .ports import model_description_bytes, read_items
 
 HOSTS = ("libcosim", "ecos")
 TIMEOUT = 300  # s per host run
@@ -43,15 +45,16 @@ def _flatten(md, values: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _typed(md, flat: dict[str, Any]) -> list[tuple[Any, Any]]:
+def _typed(md, flat: dict[str, Any], fmu: str) -> list[tuple[Any, Any]]:
     by_name = {v.name: v for v in md.modelVariables}
     conv = {"Real": float, "Integer": int, "Boolean": bool, "String": str,
             "Enumeration": int}
+    choices = read_items(model_description_bytes(fmu))
     out = []
     for k, x in flat.items():
         var = by_name[k]
-        if var.type == "Enumeration" and isinstance(x, str):
-            values = {it.name: int(it.value) for it in var.declaredType.items}
+        if k in choices and isinstance(x, str):
+            values = choices[k]
             if x not in values:
                 raise KeyError(f"{k} = {x!r} is not one of its items {sorted(values)}")
             x = values[x]
@@ -73,7 +76,7 @@ def run_libcosim(fmu: str, start: dict[str, Any], n: int, h: float,
     idx = ex.add_local_slave(local_slave=CosimLocalSlave(fmu_path=fmu, instance_name="fmu"))
     obs = CosimObserver.create_last_value()
     ex.add_observer(observer=obs)
-    for var, x in _typed(md, _flatten(md, start)):
+    for var, x in _typed(md, _flatten(md, start), fmu):
         setter = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
                   "Enumeration": ex.integer_initial_value,
                   "Boolean": ex.boolean_initial_value, "String": ex.string_initial_value}
@@ -93,7 +96,7 @@ def run_ecos(fmu: str, start: dict[str, Any], n: int, h: float,
     ss = EcosSimulationStructure()
     ss.add_model("fmu", fmu)
     ss.add_parameter_set("start", {f"fmu::{var.name}": x
-                                   for var, x in _typed(md, _flatten(md, start))})
+                                   for var, x in _typed(md, _flatten(md, start), fmu)})
     sim = EcosSimulation(structure=ss, step_size=h)
     sim.init(parameter_set="start")
     sim.step(n)

@@ -20,10 +20,15 @@ from typing import Any
 
 CAUSALITIES = ("parameter", "input", "output")
 # No String: OMSimulator ignores String start values set before instantiation and its
-# command-line host refuses String connectors (docs/interop.md). A choice among names is
-# an "Enumeration": declared in TypeDefinitions with its item names, read and written
-# with fmi2GetInteger/fmi2SetInteger (FMI 2.0, 2.2.3), values 1..n in table order.
-TYPES = ("Real", "Integer", "Boolean", "Enumeration")
+# command-line host refuses String connectors. No FMI Enumeration either: libcosim
+# ("FMI 2.0 Enumeration variable type not supported, variable ... will be ignored") and
+# Ecos ("No variable named 'mode' of type int") drop Enumeration variables, so a scenario
+# could no longer set them there (measured, docs/interop.md). A choice among names is an
+# Integer with ``choices``: values 1..n in table order, min 1, max n, the items listed in
+# its description and, machine-readably, in the modelDescription's VendorAnnotations
+# (tool "remus-cosim"), from which the master maps the names scenarios write.
+TYPES = ("Real", "Integer", "Boolean")
+ITEMS_TOOL = "remus-cosim"  # VendorAnnotations/Tool name that carries the item names
 
 # FMI 2.0 UnitDefinitions: unit name -> (base-unit exponents, factor).
 # Exponents are over kg, m, s, A, K, mol, cd, rad (FMI 2.0 spec, 2.2.2).
@@ -87,8 +92,8 @@ class Port:
     directly within one communication point (direct feedthrough). The FMUs
     here compute outputs only in doStep, so it is empty everywhere: an input
     set at time t shows in the outputs after the next doStep.
-    ``choices`` (Enumeration parameters) are the item names, in the order of
-    their values 1, 2, ...; ``start`` is an item name. The FMU holds and
+    ``choices`` (Integer parameters only) are item names, in the order of
+    their values 1, 2, ...; ``start`` is then an item name. The FMU holds and
     exchanges the integer; scenarios and the master use the names.
     """
 
@@ -119,15 +124,15 @@ class Port:
             raise ValueError(f"{where}: parameters and inputs need a start value")
         if self.causality == "output" and self.start is not None:
             raise ValueError(f"{where}: outputs are calculated and take no start value")
-        if (self.type == "Enumeration") != (self.choices is not None):
-            raise ValueError(f"{where}: an Enumeration needs its choices, and only it has them")
         if self.choices is not None:
+            if self.type != "Integer" or self.causality != "parameter":
+                raise ValueError(f"{where}: only Integer parameters have choices")
             if len(set(self.choices)) != len(self.choices) or not all(self.choices):
                 raise ValueError(f"{where}: choices {self.choices} must be distinct names")
             if self.start not in self.choices:
                 raise ValueError(f"{where}: start {self.start!r} not in choices {self.choices}")
-        if self.type == "Enumeration" and (self.min is not None or self.max is not None):
-            raise ValueError(f"{where}: an Enumeration's range is its items; no min/max")
+            if self.min is not None or self.max is not None:
+                raise ValueError(f"{where}: the range of a choice is its items; no min/max")
         if self.name == "model":
             # OMSimulator's path handling drops an element named "model" (docs/interop.md)
             raise ValueError(f"{where}: the name 'model' breaks OMSimulator; choose another")
@@ -148,16 +153,26 @@ class Port:
     @property
     def default(self) -> Any:
         """The FMI value held before initialisation (outputs: zero of the type)."""
-        if self.type == "Enumeration":
+        if self.choices is not None:
             return self.item_value(self.start)
         if self.start is not None:
             return self.start
         return {"Real": 0.0, "Integer": 0, "Boolean": False}[self.type]
 
     @property
-    def declared_type(self) -> str:
-        """Name of the Enumeration's SimpleType in TypeDefinitions (one per port)."""
-        return f"{self.name}_items"
+    def fmi_min(self) -> float | int | None:
+        return 1 if self.choices is not None else self.min
+
+    @property
+    def fmi_max(self) -> float | int | None:
+        return len(self.choices) if self.choices is not None else self.max
+
+    @property
+    def fmi_description(self) -> str:
+        """The description, with the items of a choice (what a user sees in any tool)."""
+        if self.choices is None:
+            return self.description
+        return f"{self.description} ({self.items_text()})"
 
     def item_value(self, item: str) -> int:
         """The integer FMI value of item name ``item`` (1-based, table order)."""
@@ -231,3 +246,41 @@ def base_name(name: str) -> tuple[str, int | None]:
         b, i = name[:-1].split("[")
         return b, int(i) - 1
     return name, None
+
+
+def read_items(model_description: bytes) -> dict[str, dict[str, int]]:
+    """Variable -> {item name: value} of every named-choice variable of a modelDescription.
+
+    From this project's VendorAnnotations (``Tool name="remus-cosim"``, written by
+    ``fmus.base``) and from FMI Enumeration types (FMUs from elsewhere), so the
+    master maps item names to integers for both.
+    """
+    from xml.etree import ElementTree as ET
+
+    root = ET.fromstring(model_description)
+    out: dict[str, dict[str, int]] = {}
+    for tool in root.iterfind("VendorAnnotations/Tool"):
+        if tool.get("name") == ITEMS_TOOL:
+            for el in tool.iterfind("Choices/Items"):
+                out[el.get("variable", "")] = {it.get("name", ""): int(it.get("value", "0"))
+                                               for it in el.iterfind("Item")}
+    types = {st.get("name"): {it.get("name", ""): int(it.get("value", "0"))
+                              for it in st.iterfind("Enumeration/Item")}
+             for st in root.iterfind("TypeDefinitions/SimpleType")}
+    for sv in root.iterfind("ModelVariables/ScalarVariable"):
+        enum = sv.find("Enumeration")
+        if enum is not None and enum.get("declaredType") in types:
+            out[sv.get("name", "")] = types[enum.get("declaredType")]
+    return out
+
+
+def model_description_bytes(fmu: str | Any) -> bytes:
+    """modelDescription.xml of an .fmu archive or an extracted FMU folder."""
+    import zipfile
+    from pathlib import Path
+
+    p = Path(fmu)
+    if p.is_dir():
+        return (p / "modelDescription.xml").read_bytes()
+    with zipfile.ZipFile(p) as z:
+        return z.read("modelDescription.xml")

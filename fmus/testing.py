@@ -27,6 +27,7 @@ from fmpy.fmi2 import (
 )
 
 from .build import build_all
+from .ports import model_description_bytes, read_items
 
 _BUILT: dict[str, Path] = {}
 _EXTRACTED: dict[str, str] = {}
@@ -63,6 +64,7 @@ class Instance:
         self.path = Path(path)
         self.md = read_model_description(str(self.path))
         self.vars = {v.name: v for v in self.md.modelVariables}
+        self.items = read_items(model_description_bytes(self.path))  # named choices
         self.messages: list[tuple[int, str, str]] = []
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
@@ -110,15 +112,12 @@ class Instance:
         vr = [v.valueReference]
         if v.type == "Real":
             self.slave.setReal(vr, [float(value)])
-        elif v.type == "Integer":
-            self.slave.setInteger(vr, [int(value)])
-        elif v.type == "Enumeration":  # by item name, or a raw integer (to test bad values)
-            if isinstance(value, str):
-                items = {it.name: int(it.value) for it in v.declaredType.items}
-                if value not in items:
-                    raise KeyError(f"{name} = {value!r}: not one of {sorted(items)}")
-                value = items[value]
-            self.slave.setInteger(vr, [int(value)])
+        elif v.type in ("Integer", "Enumeration"):
+            if name in self.items and isinstance(value, str):  # a choice by its item name
+                if value not in self.items[name]:
+                    raise KeyError(f"{name} = {value!r}: not one of {sorted(self.items[name])}")
+                value = self.items[name][value]
+            self.slave.setInteger(vr, [int(value)])  # a raw integer tests bad values
         elif v.type == "Boolean":
             self.slave.setBoolean(vr, [bool(value)])
         else:
@@ -135,11 +134,11 @@ class Instance:
         vr = [v.valueReference]
         if v.type == "Real":
             return self.slave.getReal(vr)[0]
-        if v.type == "Integer":
-            return self.slave.getInteger(vr)[0]
-        if v.type == "Enumeration":  # the item name
+        if v.type in ("Integer", "Enumeration"):
             value = self.slave.getInteger(vr)[0]
-            return next(it.name for it in v.declaredType.items if int(it.value) == value)
+            if name in self.items:  # a choice: its item name
+                return next(k for k, x in self.items[name].items() if x == value)
+            return value
         if v.type == "Boolean":
             return self.slave.getBoolean(vr)[0]
         return self.slave.getString(vr)[0].decode()

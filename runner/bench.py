@@ -437,8 +437,8 @@ def _repo_slave_class(model_name: str) -> type:
     if model_name not in _REPO_MODULES:
         raise BenchError(f"{model_name}: no slave class in fmus.models for it; allowed: "
                          + ", ".join(_REPO_MODULES))
-    return getattr(importlib.import_module(f"fmus.models.{_REPO_MODULES[model_name]}"),
-                   model_name)
+    module = importlib.import_module(f"remus_cosim.fmus.models.{_REPO_MODULES[model_name]}")
+    return getattr(module, model_name)
 
 
 # --------------------------------------------------------------------------

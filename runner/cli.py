@@ -30,6 +30,9 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
     if name == "build":
         p.add_argument("--out", default="build/fmus", help="folder for the .fmu files")
         p.add_argument("--only", nargs="*", help="build only these FMUs (model names)")
+        p.add_argument("--win64", action="store_true",
+                       help="also ship pythonfmu's Windows runtime (untested; Linux only "
+                            "by default)")
     elif name == "run":
         p.add_argument("scenario", nargs="?", default="paper_steering",
                        help="scenario TOML file, or the name of a shipped scenario "

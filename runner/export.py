@@ -27,11 +27,12 @@ Choices where the formats are silent or the tools differ:
 - Element prefixes are exactly ``ssd:``, ``ssc:``, ``ssv:``, ``osp:`` and
   ``oms:``: Ecos and OMSimulator (pugixml) and libcosim (boost
   property_tree) match element names with their prefix, not their namespace.
-- An FMI Enumeration (the FMUs' choice parameters) is written as an Integer
-  connector and an Integer start value, the item's FMI value: libcosim's SSP
-  reader stops at ``ssc:Enumeration`` and ``ssv:Enumeration`` ("Don't know how
-  to handle Enumeration type"), OSP-IS has no Enumeration, and OMSimulator
-  and Ecos set an Enumeration with fmi2SetInteger like any FMI 2.0 host.
+- The FMUs' named choices are Integer variables (fmus/ports.py says why), so
+  a choice is an Integer connector with the item's value. An FMI Enumeration
+  of an FMU from elsewhere is written the same way: libcosim's SSP reader
+  stops at ``ssc:Enumeration`` and ``ssv:Enumeration`` ("Don't know how to
+  handle Enumeration type") and OSP-IS has none; OMSimulator sets an
+  Enumeration through its Integer path (``isTypeInteger`` includes it).
 - Start values go into an *inline* parameter set (``ssd:ParameterValues``)
   named ``default``: libcosim applies the first set of each component when
   none is named; Ecos applies a set only when it is named.

@@ -34,7 +34,7 @@ _PY_TYPES = {
 
 
 def _item_value(fv, value: Any) -> int | None:
-    """The FMI value of the item named ``value`` of Enumeration ``fv`` (None: no such item).
+    """The FMI value of the item named ``value`` of choice ``fv`` (None: no such item).
 
     Scenarios name items (``dynamics = "paper_steering"``); the integer behind
     a name is the FMU's business, so a bare integer is refused too.
@@ -139,12 +139,43 @@ class _Checker:
             iface = self.interfaces.get(name)
             if iface is None:
                 continue
+            if c.parameter_file is not None:
+                out[name].update(self._parameter_file(name, c, iface))
             for var, value in c.start.items():
                 path = f"components.{name}.start.{var}"
                 scal = self._scalars(path, name, iface, var, value, "start value")
                 if scal:
                     out[name].update(scal)
         return out
+
+    def _parameter_file(self, name: str, c, iface: ModelInterface) -> dict[str, Any]:
+        """The coefficients of ``parameter_file`` as start values (replaces the FMU's old
+        String ``parameter_set`` path: the FMU only knows its shipped sets)."""
+        from remus_cosim.plant.params import COEFFICIENTS, ParameterError, load_parameter_set
+
+        path = f"components.{name}.parameter_file"
+        missing = [k for k in COEFFICIENTS if k not in iface.variables
+                   or iface.variables[k].causality != "parameter"]
+        if missing:
+            self.add(path, f"{name} ({iface.model_name}) has no coefficient parameters "
+                           f"{_list(missing, 5)}; parameter_file is for FMUs with Prestero's "
+                           "coefficients as parameters (RemusPlant)")
+            return {}
+        if "parameter_set" in c.start:
+            # a coefficient equal to the default set's value would take parameter_set's
+            self.add(path, "give either parameter_file or start.parameter_set, not both")
+            return {}
+        base = self.sc.source.parent if self.sc.source else Path(".")
+        file = base / c.parameter_file
+        if file.suffix != ".toml":
+            self.add(path, f"{c.parameter_file!r} is not a .toml file")
+            return {}
+        try:
+            params = load_parameter_set(file)
+        except ParameterError as e:
+            self.add(path, str(e))
+            return {}
+        return {k: float(getattr(params, k)) for k in COEFFICIENTS}
 
     def _scalars(self, path, comp, iface, var, value, what) -> dict[str, Any] | None:
         names = iface.expand(var)
@@ -169,11 +200,11 @@ class _Checker:
                                f"set only on parameters and inputs: "
                                f"{_list(iface.vector_names(*_SETTABLE))}")
                 return None
-            if fv.type == "Enumeration":
+            if fv.items is not None:
                 value_of = _item_value(fv, v)
                 if value_of is None:
-                    self.add(path, f"{comp}.{n} is an Enumeration; got {v!r}, expected one of "
-                                   f"its item names: {_list([repr(i) for i in fv.items or {}])}")
+                    self.add(path, f"{comp}.{n} is a choice; got {v!r}, expected one of "
+                                   f"its item names: {_list([repr(i) for i in fv.items])}")
                     return None
                 out[n] = value_of
                 continue

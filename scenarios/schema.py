@@ -129,6 +129,9 @@ class Component(_Strict):
     step_multiple: int = Field(1, ge=1, description="steps every N base steps, with N*step")
     start: dict[str, Value] = Field(default_factory=dict,
                                     description="parameters and start values by variable")
+    parameter_file: str | None = Field(
+        None, description="a REMUS coefficient file (plant/data format), relative to the "
+                          "scenario file: its coefficients become start values ('start' wins)")
     description: str = ""
 
 
@@ -310,11 +313,12 @@ class Variable:
     variability: str
     unit: str | None
     start: Any
-    # Enumeration: item name -> integer value (scenarios write names, the FMU gets values)
+    # a named choice (an Integer with items, or an FMI Enumeration): item name -> value;
+    # scenarios write the names, the FMU gets the values
     items: dict[str, int] | None = None
 
     def item_name(self, value: int) -> str | None:
-        """The item name of an Enumeration value (None: not an item, or not an Enumeration)."""
+        """The item name of a choice's value (None: not an item, or not a choice)."""
         for name, v in (self.items or {}).items():
             if v == value:
                 return name
@@ -368,16 +372,17 @@ def read_interface(fmu_path: str | Path) -> ModelInterface:
     """Read an FMU's (or an extracted FMU folder's) modelDescription via fmpy."""
     from fmpy import read_model_description
 
+    from remus_cosim.fmus.ports import model_description_bytes, read_items
+
     # validate=False: pythonfmu output lacks InitialUnknowns; `fmpy validate` is the FMU tests job
     md = read_model_description(str(fmu_path), validate=False)
+    choices = read_items(model_description_bytes(fmu_path))
     variables = {}
     for v in md.modelVariables:
         unit = getattr(v, "unit", None)
         if unit is None and getattr(v, "declaredType", None) is not None:
             unit = getattr(v.declaredType, "unit", None)
-        items = None
-        if v.type == "Enumeration" and getattr(v, "declaredType", None) is not None:
-            items = {it.name: int(it.value) for it in v.declaredType.items}
+        items = choices.get(v.name)
         variables[v.name] = Variable(
             name=v.name, vr=int(v.valueReference), type=v.type, causality=v.causality,
             variability=v.variability, unit=unit or None, start=v.start, items=items,
@@ -500,7 +505,7 @@ def _apply_overrides(data: dict, overrides, file: str,
                                                    f"components are: {', '.join(known)}; "
                                                    "or use simulation.start/stop/step/algorithm"))
             continue
-        if var in ("fmu", "step_multiple"):  # the component's own keys: swap an FMU
+        if var in ("fmu", "step_multiple", "parameter_file"):  # the component's own keys
             if (var == "fmu" and value != comps[comp].get("fmu")
                     and data.pop("reference_result", None) is not None and notes is not None):
                 # the committed reference is the composition before the swap

@@ -20,8 +20,13 @@ from remus_cosim.scenarios.schema import ModelInterface, Variable
 V6 = range(1, 7)
 
 
-def ENUM(*items: str) -> tuple[str, ...]:  # noqa: N802 (reads like a type in the tables)
-    """An Enumeration variable's type in the tables below: its item names, values 1..n."""
+def CHOICE(*items: str) -> tuple[str, ...]:  # noqa: N802 (reads like a type in the tables)
+    """A named choice as this project's FMUs write it: an Integer, items in VendorAnnotations."""
+    return ("Integer", *items)
+
+
+def ENUM(*items: str) -> tuple[str, ...]:  # noqa: N802
+    """A named choice as an FMI Enumeration (an FMU from elsewhere), items in TypeDefinitions."""
     return ("Enumeration", *items)
 
 FAKE_MODELS = {
@@ -33,7 +38,7 @@ FAKE_MODELS = {
         + [(f"eta[{i}]", "output", "continuous", "Real", "m", None) for i in V6]
         + [(f"nu[{i}]", "output", "continuous", "Real", "m/s", None) for i in V6]
         + [("speed", "output", "continuous", "Real", "m/s", None),
-           ("dynamics", "parameter", "fixed", ENUM("6dof", "paper_diving", "paper_steering"),
+           ("dynamics", "parameter", "fixed", CHOICE("6dof", "paper_diving", "paper_steering"),
             None, "6dof"),
            ("substeps", "parameter", "fixed", "Integer", None, 1),
            ("drag_scale", "parameter", "tunable", "Real", None, 1.0)]
@@ -46,7 +51,7 @@ FAKE_MODELS = {
         + [("rudder", "output", "continuous", "Real", "rad", None),
            ("propeller_rpm", "output", "continuous", "Real", "rad/s", None),
            ("W_norm", "output", "continuous", "Real", None, None),
-           ("mode", "parameter", "fixed", ENUM("paper_steering", "paper_diving", "auv_6dof"),
+           ("mode", "parameter", "fixed", CHOICE("paper_steering", "paper_diving", "auv_6dof"),
             None, "paper_steering"),
            ("Gamma", "parameter", "fixed", "Real", None, 15.0)]
     ),
@@ -62,17 +67,18 @@ FAKE_MODELS = {
 
 
 def model_description_xml(model: str, variables) -> str:
-    rows, outputs, types = [], [], []
+    rows, outputs, types, vendor = [], [], [], []
     for i, (name, caus, var, typ, unit, start) in enumerate(variables, start=1):
         attrs = ""
-        if isinstance(typ, tuple):  # Enumeration: a SimpleType, start as the item's value
-            items = typ[1:]
-            typ = "Enumeration"
-            types.append(f'    <SimpleType name="{name}_items"><Enumeration>'
-                         + "".join(f'<Item name="{it}" value="{k}"/>'
-                                   for k, it in enumerate(items, 1))
-                         + "</Enumeration></SimpleType>")
-            attrs += f' declaredType="{name}_items"'
+        if isinstance(typ, tuple):  # a named choice; start is the item's value
+            typ, items = typ[0], typ[1:]
+            listed = "".join(f'<Item name="{it}" value="{k}"/>' for k, it in enumerate(items, 1))
+            if typ == "Enumeration":
+                types.append(f'    <SimpleType name="{name}_items"><Enumeration>{listed}'
+                             "</Enumeration></SimpleType>")
+                attrs += f' declaredType="{name}_items"'
+            else:
+                vendor.append(f'<Items variable="{name}">{listed}</Items>')
             start = items.index(start) + 1
         if unit:
             attrs += f" unit={quoteattr(unit)}"
@@ -91,6 +97,8 @@ def model_description_xml(model: str, variables) -> str:
         'generationTool="tests.fakes" variableNamingConvention="structured">',
         f'  <CoSimulation modelIdentifier="{model}"/>',
         *(["  <TypeDefinitions>", *types, "  </TypeDefinitions>"] if types else []),
+        *([f'  <VendorAnnotations><Tool name="remus-cosim"><Choices>{"".join(vendor)}'
+           "</Choices></Tool></VendorAnnotations>"] if vendor else []),
         "  <ModelVariables>", *rows, "  </ModelVariables>",
         "  <ModelStructure>", "    <Outputs>", *outputs, "    </Outputs>",
         "  </ModelStructure>", "</fmiModelDescription>", ""])

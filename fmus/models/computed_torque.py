@@ -37,7 +37,7 @@ reduced model of the mode (paper eq. 5 or 6) with the coefficients of
     PORTS = (
         *CONTROLLER_IO,
         Port("mode", "parameter", 'Channels: "paper_steering" (x, y) or "paper_diving" '
-             "(z, theta)", type="Enumeration", start="paper_diving", choices=MODES),
+             "(z, theta)", type="Integer", start="paper_diving", choices=MODES),
         *vector("Kp", "parameter", ETA_LABELS, "1/s2", "Error stiffness Kp of the channel in "
                 f"this slot; -1: the default {float(_DEFAULT.Kp[0]):g}", start=PRESET,
                 min=PRESET),
@@ -45,7 +45,7 @@ reduced model of the mode (paper eq. 5 or 6) with the coefficients of
                 f"this slot; -1: the default {float(_DEFAULT.Kd[0]):g}", start=PRESET,
                 min=PRESET),
         Port("parameter_set", "parameter", "Shipped coefficient set of the controller's nominal "
-             "model: " + ", ".join(SETS), type="Enumeration", start=DEFAULT_SET, choices=SETS),
+             "model", type="Integer", start=DEFAULT_SET, choices=SETS),
         *vector("tau_max", "parameter", TAU_LABELS, TAU_UNITS,
                 "Output limit |tau| <= tau_max of the channel in this slot; 0: no limit",
                 start=0.0, min=0.0),

@@ -41,9 +41,8 @@ interpolated ("linear").</li></ul>
         *vector("current_ned", "output", NED_LABELS, "m/s", "Ocean current velocity, NED"),
         Port("current_speed", "output", "Horizontal current speed V", unit="m/s"),
         Port("current_direction", "output", f"Current direction beta, {DIRECTION}", unit="rad"),
-        Port("current_model", "parameter",
-             "Current model: " + ", ".join(f'"{m}"' for m in CURRENT_MODELS),
-             type="Enumeration", start="constant", choices=CURRENT_MODELS),
+        Port("current_model", "parameter", "Current model", type="Integer", start="constant",
+             choices=CURRENT_MODELS),
         Port("speed", "parameter", "Speed V (constant) or mean speed (gauss_markov)",
              unit="m/s", start=0.0, min=0.0),
         Port("direction", "parameter", f"Direction (constant) or mean direction "
@@ -72,8 +71,8 @@ interpolated ("linear").</li></ul>
                 f"Schedule row direction, {DIRECTION}", start=0.0),
         *vector("schedule_vertical", "parameter", _ROWS, "m/s",
                 "Schedule row vertical current, positive down", start=0.0),
-        Port("interpolation", "parameter", 'Schedule between rows: "hold" or "linear"',
-             type="Enumeration", start="hold", choices=("hold", "linear")),
+        Port("interpolation", "parameter", "Schedule between rows: held or linear",
+             type="Integer", start="hold", choices=("hold", "linear")),
     )
     DEFAULT_EXPERIMENT = (0.0, 100.0, 0.1)
 

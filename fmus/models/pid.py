@@ -53,7 +53,7 @@ actuators as in RbfSmcController.</p>
 """
     PORTS = (
         *CONTROLLER_IO,
-        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="Enumeration",
+        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="Integer",
              start="paper_steering", choices=MODES),
         *_gain("Kp", "Proportional gain of the channel in this slot (N/m or N m/rad)"),
         *_gain("Ki", "Integral gain (N/(m s) or N m/(rad s))"),

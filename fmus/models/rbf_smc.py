@@ -65,7 +65,7 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
 """
     PORTS = (
         *CONTROLLER_IO,
-        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="Enumeration",
+        Port("mode", "parameter", f"Channels and preset: {MODE_TEXT}", type="Integer",
              start="paper_steering", choices=MODES),
         *_gain("Lambda", "1/s", "Sliding-surface slope Lambda of the channel in this slot"),
         *_gain("Kv", "1", "Gain Kv on s (N s/m or N m s/rad)"),
@@ -82,17 +82,17 @@ depth outer loop, heading; tau allocated to propeller rpm, stern plane and rudde
         Port("rbf_input", "parameter", 'Network input per channel: "e_de" = [e_i, de_i] '
              '(paper Sec. 3.2, the presets), "full" = [e_i, de_i, eta_d_i, deta_d_i, '
              'ddeta_d_i] / rbf_input_scale (paper Sec. 4); centres then get 5 equal rows',
-             type="Enumeration", start="e_de", choices=RBF_INPUTS),
+             type="Integer", start="e_de", choices=RBF_INPUTS),
         *vector("rbf_input_scale", "parameter",
                 ("e", "de", "eta_d", "eta_d_dot", "eta_d_ddot"), "1",
                 'Divisor of each network input with rbf_input = "full" (e.g. the reference '
                 "amplitudes)", start=1.0, min=0.0),
-        Port("robust", "parameter", "Robust term shape: preset, " + ", ".join(ROBUST_TERMS),
-             type="Enumeration", start="preset", choices=("preset", *ROBUST_TERMS)),
+        Port("robust", "parameter", "Robust term shape (preset: the mode preset's)",
+             type="Integer", start="preset", choices=("preset", *ROBUST_TERMS)),
         Port("phi", "parameter", "Boundary-layer width of sat/tanh (units of s); -1: preset",
              unit="1", start=PRESET, min=PRESET),
-        Port("leakage", "parameter", "Weight leakage: preset, " + ", ".join(LEAKAGES),
-             type="Enumeration", start="preset", choices=("preset", *LEAKAGES)),
+        Port("leakage", "parameter", "Weight leakage (preset: the mode preset's)",
+             type="Integer", start="preset", choices=("preset", *LEAKAGES)),
         Port("sigma", "parameter", "Leakage rate sigma (with leakage sigma or e)", unit="1",
              start=0.0, min=0.0),
         Port("W_max", "parameter", "Projection bound on ||W||_F; 0: none", unit="1", start=0.0,

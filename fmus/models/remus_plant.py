@@ -55,11 +55,11 @@ step, inputs held over the step. See plant/ docstrings for the full equations.</
 """
     PORTS = (
         *PLANT_IO,
-        Port("dynamics", "parameter", "Plant model: " + ", ".join(f'"{m}"' for m in DYNAMICS),
-             type="Enumeration", start="6dof", choices=DYNAMICS),
+        Port("dynamics", "parameter", "Plant model",
+             type="Integer", start="6dof", choices=DYNAMICS),
         Port("parameter_set", "parameter",
-             "Shipped coefficient set the coefficients left at their start value take: "
-             + ", ".join(SETS), type="Enumeration", start=DEFAULT_SET, choices=SETS),
+             "Shipped coefficient set the coefficients left at their start value take",
+             type="Integer", start=DEFAULT_SET, choices=SETS),
         Port("u_nominal", "parameter", "Constant surge speed of the paper diving model",
              unit="m/s", start=1.5),
         *PLANT_COMMON_PARAMETERS,

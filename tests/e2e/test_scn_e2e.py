@@ -312,3 +312,46 @@ def test_circle_with_the_fmu_line_alone_turns_at_fossens_turning_limit(run):
     notes = json.loads((out / "run.json").read_text())["notes"]
     assert notes == ["reference result not compared: --set plant.fmu=RemusFossenPlant "
                      "swaps an FMU"]
+
+
+def test_parameter_file_equals_the_shipped_set_it_copies(run, fmu_dir, tmp_path):
+    """A coefficient file of one's own (``parameter_file``) reaches the plant: a copy of the
+    printed set gives the printed set's run, which differs from the default set's."""
+    import shutil
+
+    from remus_cosim.plant.params import DATA_DIR
+
+    shutil.copy(DATA_DIR / "prestero2001_printed.toml", tmp_path / "my_set.toml")
+    text = (SCENARIOS / "paper_diving.toml").read_text()
+    mine = tmp_path / "mine.toml"
+    mine.write_text(text.replace('fmu = "RemusPlant"',
+                                 'fmu = "RemusPlant"\nparameter_file = "my_set.toml"', 1)
+                    .replace('file = "reference/', f'file = "{SCENARIOS}/reference/'))
+    short = ("--set", "simulation.stop=20.0")
+    a = tmp_path / "a"
+    assert main(["run", str(mine), "--out", str(a), "--fmu-dir", str(fmu_dir), "--quiet",
+                 "--no-plots", *short]) == 0
+    printed = run("paper_diving", *short, "--set", 'plant.parameter_set="prestero2001_printed"')
+    default = run("paper_diving", *short)
+    for name in ("plant.eta[3]", "plant.eta[5]", "controller.tau[3]"):
+        _, x = column(a, name)
+        _, y = column(printed, name)
+        _, z = column(default, name)
+        np.testing.assert_array_equal(x, y, err_msg=name)
+        assert np.max(np.abs(x - z)) > 1e-6, name  # the sets differ where it shows
+
+
+def test_parameter_file_problems_are_reported(fmu_dir, tmp_path, capsys):
+    text = (SCENARIOS / "paper_diving.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    (tmp_path / "broken.toml").write_text('name = "x"\n[rigid_body]\nm = { value = 1 }\n')
+    bad.write_text(text.replace('fmu = "RemusPlant"',
+                                'fmu = "RemusPlant"\nparameter_file = "broken.toml"', 1)
+                   .replace('fmu = "RbfSmcController"',
+                            'fmu = "RbfSmcController"\nparameter_file = "broken.toml"', 1))
+    assert main(["validate", str(bad), "--fmu-dir", str(fmu_dir)]) == 2
+    err = capsys.readouterr().err
+    assert "components.plant.parameter_file: broken.toml: [rigid_body] m: missing unit" in err
+    assert ("components.controller.parameter_file: controller (RbfSmcController) has no "
+            "coefficient parameters") in err
+    assert "Traceback" not in err

@@ -120,32 +120,39 @@ def _port_table(model):
 
 @pytest.mark.parametrize("model", ALL)
 def test_no_string_variable_and_none_named_model(fmu_paths, model):
-    # OMSimulator ignores String start values and breaks on a variable named "model"
+    # OMSimulator ignores String start values and breaks on a variable named "model";
+    # libcosim and Ecos drop Enumeration variables
     md = read_model_description(str(fmu_paths[model]))
-    assert [v.name for v in md.modelVariables if v.type == "String"] == []
+    assert [v.name for v in md.modelVariables if v.type in ("String", "Enumeration")] == []
     assert "model" not in {v.name.split("[")[0] for v in md.modelVariables}
 
 
 @pytest.mark.parametrize("model", ALL)
-def test_enumerations_declare_their_items_in_table_order(fmu_paths, model):
+def test_choices_are_integers_with_their_items_declared(fmu_paths, model):
+    """Named choices are Integer variables (libcosim and Ecos drop FMI Enumerations) with
+    min 1, max n, the items in the description and in the VendorAnnotations."""
+    from remus_cosim.fmus.ports import model_description_bytes, read_items
+
     md = read_model_description(str(fmu_paths[model]))
     by_name = {v.name: v for v in md.modelVariables}
-    enums = [p for p in _port_table(model) if p.type == "Enumeration"]
-    for p in enums:
+    items = read_items(model_description_bytes(fmu_paths[model]))
+    choices = [p for p in _port_table(model) if p.choices is not None]
+    assert set(items) == {p.name for p in choices}
+    for p in choices:
         v = by_name[p.name]
-        assert v.type == "Enumeration" and v.declaredType is not None, p.name
-        items = [(it.name, int(it.value)) for it in v.declaredType.items]
-        assert items == [(c, i) for i, c in enumerate(p.choices, 1)], p.name
-        # the start is the item's value, not its position from 0 nor the name
+        assert v.type == "Integer" and (int(v.min), int(v.max)) == (1, len(p.choices)), p.name
+        assert items[p.name] == {c: i for i, c in enumerate(p.choices, 1)}, p.name
+        # the start is the item's value, counted from 1, not its position from 0
         assert int(v.start) == p.choices.index(p.start) + 1, p.name
+        assert f'1 = "{p.choices[0]}"' in v.description, p.name
     expected = {"RemusPlant": {"dynamics", "parameter_set"}, "RemusFossenPlant": set(),
                 "OceanCurrent": {"current_model", "interpolation"}, "Reference": {"trajectory"},
                 "RbfSmcController": {"mode", "rbf_input", "robust", "leakage"},
                 "PidController": {"mode"}, "ComputedTorqueController": {"mode", "parameter_set"}}
-    assert {p.name for p in enums} == expected[model]
+    assert {p.name for p in choices} == expected[model]
 
 
-def test_enumeration_is_read_and_written_with_the_integer_functions(make):
+def test_choice_is_read_and_written_with_the_integer_functions(make):
     inst = make("RemusPlant", dynamics="paper_steering")
     vr = inst.vars["dynamics"].valueReference
     assert inst.slave.getInteger([vr]) == [3]

@@ -175,3 +175,19 @@ def test_info_prints_the_interface(fmu_dir, capsys):
     assert "  propeller_rpm            Real     continuous [rpm] = 0.0" in out
     assert main(["info", "Nope", "--fmu-dir", str(fmu_dir)]) == 2
     assert "Nope: FMU not found at" in capsys.readouterr().err
+
+
+def test_choices_bind_item_names_to_values_for_both_kinds(tmp_path, fmu_dir):
+    """An Integer choice (this project's FMUs) and an FMI Enumeration (an FMU from
+    elsewhere) are both written by item name and bound to the item's value."""
+    p = write(tmp_path, "ok.toml", BASE)
+    sc = load_scenario(p, ['plant.dynamics="paper_steering"', 'reference.trajectory="step"'],
+                       fmu_dir=fmu_dir)
+    assert sc.binding.starts["plant"]["dynamics"] == 3
+    assert sc.binding.starts["reference"]["trajectory"] == 3
+    iface = sc.binding.interfaces["reference"]
+    assert iface.variables["trajectory"].type == "Enumeration"
+    assert iface.variables["trajectory"].item_name(3) == "step"
+    with pytest.raises(ScenarioError, match=r"reference.trajectory is a choice; got 'helix', "
+                                            r"expected one of its item names: 'circle'"):
+        load_scenario(p, ['reference.trajectory="helix"'], fmu_dir=fmu_dir)
