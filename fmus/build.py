@@ -299,8 +299,8 @@ def host_requirements_html(name: str, needs: dict[str, str], win64: bool) -> str
     """The FMU's own statement of what its host needs, with the commands that check it."""
     glibc, glibcxx = needs.get("GLIBC", "?"), needs.get("GLIBCXX", "?")
     win = ("<li><code>binaries/win64</code> is pythonfmu's Windows runtime, shipped "
-           "<b>untested</b>: no Windows host was tried, and the exit fix applied to the "
-           "Linux runtime (docs/interop.md) is not applied to it.</li>" if win64 else
+           "<b>untested</b>: no Windows host was tried, and the fix of pythonfmu's exit "
+           "use-after-free made to the Linux runtime is not made to it.</li>" if win64 else
            "<li>Linux x86-64 only: the Windows runtime of pythonfmu is not shipped, because "
            "it was never run (rebuild with <code>remus-cosim build --win64</code> to "
            "include it, untested).</li>")

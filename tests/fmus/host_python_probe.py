@@ -2,10 +2,10 @@
 
 Used by test_fmu_host_pythons.py as ``<python> host_python_probe.py LOGGING FMU...``
 in venvs of other CPython versions, where remus-cosim is not installed: it needs
-only fmpy (and numpy, unless the test hides it with ``--hide-numpy``). Every Real
-input is held at 0.1, every FMU steps 20 times by 0.05 s with its default
-parameters; the Real outputs after the last step are printed, or the failure and
-every message the FMU logged.
+only fmpy (and numpy, unless the test hides it with ``--hide-numpy``). Real
+input i (in the modelDescription's order) is held at 0.01 (i + 1); every FMU
+steps 20 times by 0.05 s with its default parameters; the Real outputs after the
+last step are printed, or the failure and every message the FMU logged.
 """
 
 import ctypes
@@ -62,7 +62,7 @@ def main(argv):
         s.enterInitializationMode()
         s.exitInitializationMode()
         for k in range(20):
-            s.setReal(inputs, [0.1] * len(inputs))
+            s.setReal(inputs, [0.01 * (i + 1) for i in range(len(inputs))])
             s.doStep(currentCommunicationPoint=k * 0.05, communicationStepSize=0.05)
         values = s.getReal([vr for _, vr in outputs])
         s.terminate()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -159,3 +161,42 @@ def test_choice_is_read_and_written_with_the_integer_functions(make):
     assert inst.get("dynamics") == "paper_steering"
     inst2 = make("RemusPlant", instance="default")
     assert inst2.get("dynamics") == "6dof"  # start value 1
+
+
+# ------------------------------------------------------------------ what the host needs (§2)
+def test_documentation_states_what_the_host_needs(fmu_paths):
+    page = zipfile.ZipFile(fmu_paths["RemusPlant"]).read("documentation/index.html").decode()
+    for fact in ("CPython 3.11 or newer", "tested with\n3.11, 3.12 and 3.13",
+                 "scipy and the rest are not needed", "LD_PRELOAD", "PYTHONHOME",
+                 "glibc 2.32", "GLIBCXX_3.4.30", "_Py_NoneStruct",
+                 "the Windows runtime of pythonfmu is not shipped"):
+        assert fact in page, fact
+    assert "docs/" not in page  # it points to nothing outside the FMU
+    assert "Python 3.11 with numpy and scipy" not in page
+
+
+def test_stated_glibc_needs_are_the_binary_s_own():
+    from remus_cosim.fmus.build import PYTHONFMU_DIR, elf_version_needs
+
+    so = PYTHONFMU_DIR / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
+    needs = elf_version_needs(so.read_bytes())
+    assert needs["GLIBC"] == "2.32" and needs["GLIBCXX"] == "3.4.30"
+    objdump = shutil.which("objdump")
+    if objdump is None:
+        pytest.skip("objdump (binutils) not installed: cannot cross-check the ELF reading")
+    out = subprocess.run([objdump, "-T", str(so)], capture_output=True, text=True).stdout
+    for family, version in needs.items():
+        found = {tuple(map(int, v.split("."))) for v in
+                 re.findall(rf"\b{family}_([0-9.]+[0-9])\b", out)}
+        assert max(found) == tuple(map(int, version.split("."))), family
+
+
+def test_win64_runtime_only_on_request(source_copy, tmp_path):
+    plain = zipfile.ZipFile(build_fmu("Reference", tmp_path / "a", src_root=source_copy))
+    assert [n for n in plain.namelist() if n.startswith("binaries/")] == [
+        "binaries/linux64/Reference.so"]
+    win = zipfile.ZipFile(build_fmu("Reference", tmp_path / "b", src_root=source_copy,
+                                    win64=True))
+    assert "binaries/win64/Reference.dll" in win.namelist()
+    page = win.read("documentation/index.html").decode()
+    assert "shipped <b>untested</b>" in page and "not shipped" not in page
