@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -51,11 +52,17 @@ class _Data:
         return self._data[:, self.columns.index(name)]
 
 
+# what plot_result_dir says while it draws (None: silent); set only during one call
+_SAY = None
+
+
 def _save(fig, path: Path, files: list[Path]) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     _plt().close(fig)
     files.append(path)
+    if _SAY is not None:
+        _SAY(f"  wrote {path.name}")
 
 
 def _channels(d: _Data, plt, folder, files, name, title, comp, vec, idx, labels, units,
@@ -239,8 +246,13 @@ def plot_6dof(d: _Data, folder: Path, roles: dict) -> list[Path]:
 PLOTTERS = {"steering": plot_steering, "diving": plot_diving, "6dof": plot_6dof}
 
 
-def plot_result_dir(folder: str | Path) -> list[Path]:
-    """Draw the figures of a result folder (results.csv + run.json) as PNGs there."""
+def plot_result_dir(folder: str | Path, say=None) -> list[Path]:
+    """Draw the figures of a result folder (results.csv + run.json) as PNGs there.
+
+    ``say(line)``, if given, is told what is being drawn, figure by figure (drawing
+    takes seconds: matplotlib's import, layout and PNG writing).
+    """
+    global _SAY
     folder = Path(folder)
     meta = json.loads((folder / "run.json").read_text())
     plots = meta["scenario_content"].get("plots", {})
@@ -251,7 +263,14 @@ def plot_result_dir(folder: str | Path) -> list[Path]:
     comps = meta["scenario_content"].get("components", {})
     roles["reference_start"] = comps.get(roles["reference"], {}).get("start", {})
     roles["Lambda"] = comps.get(roles["controller"], {}).get("start", {}).get("Lambda", 2.0)
-    return PLOTTERS[kind](_Data(folder), folder, roles)
+    if say is not None:
+        say(f"drawing the {kind} figures of {meta.get('scenario_name', folder.name)} "
+            f"into {folder} ...")
+    _SAY = say
+    try:
+        return PLOTTERS[kind](_Data(folder), folder, roles)
+    finally:
+        _SAY = None
 
 
 def cli_plot(args) -> int:
@@ -259,9 +278,9 @@ def cli_plot(args) -> int:
     missing = [n for n in ("results.csv", "run.json") if not (folder / n).exists()]
     if missing:
         print(f"{folder}: not a result folder (missing {', '.join(missing)}); "
-              "make one with `remus-cosim run SCENARIO --out DIR`", file=__import__("sys").stderr)
+              "make one with `remus-cosim run SCENARIO --out DIR`", file=sys.stderr)
         return 2
-    files = plot_result_dir(folder)
+    files = plot_result_dir(folder, say=lambda line: print(line, file=sys.stderr, flush=True))
     for f in files:
         print(f)
     if not files:

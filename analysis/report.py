@@ -102,6 +102,8 @@ def cli_report(args) -> int:
             print(f"{d}: not a result folder (no run.json); make one with "
                   "`remus-cosim run SCENARIO --out DIR`", file=sys.stderr)
         return 2
-    Path(args.out).write_text(build_report(dirs), encoding="utf-8")
-    print(f"{args.out}: {len(dirs)} run{'s' if len(dirs) != 1 else ''}")
+    out = Path(args.out).resolve()
+    out.write_text(build_report(dirs), encoding="utf-8")
+    # the default is ./report.html: always say where it went
+    print(f"wrote {out} ({len(dirs)} run{'s' if len(dirs) != 1 else ''})")
     return 0

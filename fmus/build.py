@@ -23,6 +23,7 @@ import ast
 import hashlib
 import html
 import importlib
+import os
 import re
 import struct
 import sys
@@ -498,6 +499,48 @@ def build_all(out_dir: Path | str, only: list[str] | None = None,
     if unknown:
         raise BuildError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(MODELS)}")
     return [build_fmu(n, out_dir, src_root, win64=win64) for n in names]
+
+
+# ------------------------------------------------------------------ the FMU cache
+def fmu_cache_root() -> Path:
+    """Where ``remus-cosim run`` keeps the FMUs it builds on demand.
+
+    ``REMUS_COSIM_FMU_CACHE`` if set, else ``$XDG_CACHE_HOME/remus-cosim/fmus``
+    (``~/.cache/remus-cosim/fmus``).
+    """
+    env = os.environ.get("REMUS_COSIM_FMU_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "remus-cosim" / "fmus"
+
+
+def sources_digest(src_root: Path | str = ROOT) -> str:
+    """One hash over what goes into every FMU (each model's source hash, see source_hash)."""
+    h = hashlib.sha256()
+    for name in available_models(Path(src_root)):
+        spec = MODELS[name]
+        h.update(f"{name}={source_hash(spec, _bundle_files(spec, Path(src_root)))}\0".encode())
+    return h.hexdigest()[:12]
+
+
+def cached_fmus(models: list[str], say=None, src_root: Path | str = ROOT) -> Path:
+    """The cache folder of these sources, with ``models`` built into it if missing.
+
+    Keyed by :func:`sources_digest`: a change of any bundled source gives a new
+    folder, so a cached FMU is never stale. ``say(line)`` is told what is built.
+    """
+    unknown = [m for m in models if m not in MODELS]
+    if unknown:
+        raise BuildError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(MODELS)}")
+    folder = fmu_cache_root() / sources_digest(src_root)
+    missing = [m for m in dict.fromkeys(models) if not (folder / f"{m}.fmu").is_file()]
+    if missing and say is not None:
+        say(f"building {', '.join(missing)} into the FMU cache {folder} (its name is the hash "
+            "of the FMU sources: built once per source version)")
+    for m in missing:
+        build_fmu(m, folder, src_root)  # writes <m>.fmu.part, then renames: safe to share
+    return folder
 
 
 def cli_build(args) -> int:

@@ -26,6 +26,11 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
 }
 
 
+FMU_DIR_HELP = ("folder with the FMUs the scenario names, relative to the current folder "
+                "(default: the FMU cache, where the FMUs are built from this installation's "
+                "sources when first needed; REMUS_COSIM_FMU_CACHE moves it)")
+
+
 def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
     if name == "build":
         p.add_argument("--out", default="build/fmus", help="folder for the .fmu files")
@@ -38,30 +43,33 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
                        help="scenario TOML file, or the name of a shipped scenario "
                             "(default: paper_steering)")
         p.add_argument("--out", required=True, help="result folder")
-        p.add_argument("--fmu-dir", default="build/fmus",
-                       help="where FMUs named in the scenario are")
+        p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
         p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE",
                        help="override a parameter or start value (repeatable)")
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
     elif name == "validate":
         p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-        p.add_argument("--fmu-dir", default="build/fmus")
+        p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
         p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE")
     elif name == "info":
         p.add_argument("fmu", help="an .fmu file or a model name in --fmu-dir")
-        p.add_argument("--fmu-dir", default="build/fmus")
+        p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     elif name == "export-ssp":
         p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
         p.add_argument("--out", required=True, help="the .ssp file to write")
-        p.add_argument("--fmu-dir", default="build/fmus")
+        p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
     elif name == "plot":
         p.add_argument("result_dir")
     elif name == "report":
         p.add_argument("result_dirs", nargs="+")
-        p.add_argument("--out", default="report.html")
+        p.add_argument("--out", default="report.html",
+                       help="the HTML file to write (default: report.html in the current "
+                            "folder)")
     elif name == "bench":
-        p.add_argument("--fmu-dir", default="build/fmus")
+        p.add_argument("--fmu-dir", default="build/fmus",
+                       help="folder with the built FMUs, relative to the current folder "
+                            "(default: build/fmus)")
         p.add_argument("--what", nargs="*",
                        help="which benchmarks: compare libcosim overhead growth memory "
                             "profile all (default: all but profile)")

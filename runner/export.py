@@ -375,7 +375,11 @@ def cli_export_ssp(args) -> int:
     """``remus-cosim export-ssp SCENARIO --out FILE [--fmu-dir DIR]``."""
     from remus_cosim.scenarios.schema import ScenarioError, load_scenario
 
+    from .run import default_fmu_dir
+
     try:
+        if args.fmu_dir is None:
+            args.fmu_dir = default_fmu_dir(args.scenario)
         scenario = load_scenario(args.scenario, fmu_dir=args.fmu_dir)
     except ScenarioError as e:
         print(e, file=sys.stderr)

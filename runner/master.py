@@ -622,7 +622,8 @@ class Master:
             self._loop()
         except KeyboardInterrupt:
             status = "interrupted"
-            message = f"interrupted (Ctrl-C) at t = {self.time:.10g} s (step {self.k})"
+            # the status says "interrupted"; the message says by what and where
+            message = f"Ctrl-C at t = {self.time:.10g} s (step {self.k})"
         except CosimError as e:
             status, message = "failed", str(e)
         finally:

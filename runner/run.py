@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -105,7 +106,8 @@ def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = Tr
     if plots and result.n_rows > 1 and scenario.plots.kind != "none":
         from remus_cosim.analysis.plots import plot_result_dir
 
-        plot_result_dir(out)
+        say = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
+        plot_result_dir(out, say=say)
     return result, metrics
 
 
@@ -133,6 +135,24 @@ def _json_safe(x):
     return x
 
 
+def _say(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def default_fmu_dir(scenario: str | Path, overrides=()) -> Path:
+    """Without ``--fmu-dir``: the FMU cache, with the FMUs the scenario names built into it.
+
+    Raises ScenarioError for a scenario that does not parse (its problems).
+    """
+    from remus_cosim.fmus.build import MODELS, cached_fmus
+
+    sc = load_scenario(scenario, overrides=overrides, bind=False)
+    # model names only (a path is the user's FMU); an unknown name is the checker's to report
+    named = [c.fmu for c in sc.components.values()
+             if "/" not in c.fmu and not c.fmu.endswith(".fmu") and c.fmu in MODELS]
+    return cached_fmus(named, say=_say)
+
+
 def _load(args) -> Scenario | None:
     args.scenario = resolve_scenario(args.scenario)
     if not Path(args.scenario).exists():
@@ -141,6 +161,8 @@ def _load(args) -> Scenario | None:
              f"shipped: {names}")
         return None
     try:
+        if args.fmu_dir is None:
+            args.fmu_dir = default_fmu_dir(args.scenario, args.set)
         return load_scenario(args.scenario, overrides=args.set, fmu_dir=args.fmu_dir)
     except ScenarioError as e:
         n = len(e.problems)
@@ -232,6 +254,14 @@ def cli_validate(args) -> int:
 
 
 def cli_info(args) -> int:
+    if args.fmu_dir is None and "/" not in args.fmu and not args.fmu.endswith(".fmu"):
+        from remus_cosim.fmus.build import MODELS, cached_fmus
+
+        if args.fmu not in MODELS:
+            _err(f"{args.fmu}: not an FMU of this project; known: {', '.join(MODELS)} "
+                 "(or give a path to an .fmu)")
+            return EXIT_USER_ERROR
+        args.fmu_dir = cached_fmus([args.fmu], say=_say)
     p = resolve_fmu(args.fmu, Path("."), args.fmu_dir)
     if not p.exists():
         _err(f"{args.fmu}: FMU not found at {p}")
@@ -253,5 +283,25 @@ def cli_info(args) -> int:
             v = iface.variables[n]
             unit = f" [{v.unit}]" if v.unit else ""
             start = f" = {v.start}" if v.start is not None else ""
-            print(f"  {n:<24} {v.type:<8} {v.variability:<10}{unit}{start}")
+            print(f"  {n:<24} {v.type:<8} {v.variability:<10}{unit}{start}{_start_note(v)}")
+    if any(v.items for v in iface.variables.values()):
+        print("\nA choice is set by item name in a scenario (mode = \"auv_6dof\"); the FMU "
+              "holds the item's number.")
     return 0
+
+
+def _start_note(v) -> str:
+    """What a start value means when the FMU's description says (``-1: the mode preset``)."""
+    if v.items is not None and v.start is not None:
+        return f'  ("{v.item_name(int(v.start))}"; items: {", ".join(v.items)})'
+    if v.start is None or v.type not in ("Real", "Integer"):
+        return ""
+    x = float(v.start)
+    text = f"{x:g}"
+    m = re.search(rf"(?:^|; ){re.escape(text)}: (.+)$", v.description)
+    if not m:
+        return ""
+    meaning = m.group(1)
+    if v.name.endswith("]"):  # a vector element: its description ends ": <element label>"
+        meaning = meaning.rsplit(": ", 1)[0]
+    return f"  ({text} means: {meaning})"

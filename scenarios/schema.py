@@ -316,6 +316,7 @@ class Variable:
     # a named choice (an Integer with items, or an FMI Enumeration): item name -> value;
     # scenarios write the names, the FMU gets the values
     items: dict[str, int] | None = None
+    description: str = ""
 
     def item_name(self, value: int) -> str | None:
         """The item name of a choice's value (None: not an item, or not a choice)."""
@@ -386,6 +387,7 @@ def read_interface(fmu_path: str | Path) -> ModelInterface:
         variables[v.name] = Variable(
             name=v.name, vr=int(v.valueReference), type=v.type, causality=v.causality,
             variability=v.variability, unit=unit or None, start=v.start, items=items,
+            description=v.description or "",
         )
     ident = md.coSimulation.modelIdentifier if md.coSimulation is not None else None
     return ModelInterface(

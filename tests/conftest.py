@@ -1,6 +1,26 @@
-"""Shared by every layer: tests/ on sys.path for the helper modules that live here (scn_fakes)."""
+"""Shared by every layer: tests/ on sys.path for the helper modules that live here (scn_fakes),
+a throw-away FMU cache, and a frozen copy of the FMU sources."""
 
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+ROOT = Path(__file__).resolve().parents[1]
+
+# FMUs built on demand by `remus-cosim run` without --fmu-dir go to a throw-away
+# cache, never to the user's ~/.cache (fmus.build.fmu_cache_root)
+os.environ.setdefault("REMUS_COSIM_FMU_CACHE", tempfile.mkdtemp(prefix="remus_fmu_cache_"))
+
+
+@pytest.fixture
+def source_copy(tmp_path):
+    """A frozen copy of plant/, controller/, fmus/ (a src_root for fmus.build)."""
+    root = tmp_path / "src"
+    for pkg in ("plant", "controller", "fmus"):
+        shutil.copytree(ROOT / pkg, root / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    return root

@@ -173,7 +173,8 @@ def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
     _, err = p.communicate(timeout=120)
     err = (seen + err).decode(errors="replace")
     assert p.returncode == 130, err
-    assert "interrupted (Ctrl-C) at t = " in err and "Traceback" not in err
+    assert "paper_steering: interrupted: Ctrl-C at t = " in err and "Traceback" not in err
+    assert err.count("interrupted") == 1  # said once
     cols, data = read_csv(tmp_path / "results.csv")
     assert 1 < data.shape[0] < 10001
     meta = json.loads((tmp_path / "run.json").read_text())

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import shutil
-
 import pytest
 
-from remus_cosim.fmus.build import ROOT
 from remus_cosim.fmus.testing import Instance, built_fmus, cleanup_extracted, free_all
 
 
@@ -35,12 +32,3 @@ def make(fmu_paths):
 
     yield _make
     free_all(made)
-
-
-@pytest.fixture
-def source_copy(tmp_path):
-    """A frozen copy of plant/, controller/, fmus/ (a src_root for fmus.build)."""
-    root = tmp_path / "src"
-    for pkg in ("plant", "controller", "fmus"):
-        shutil.copytree(ROOT / pkg, root / pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    return root
