@@ -181,8 +181,9 @@ class _Checker:
         names = iface.expand(var)
         if not names:
             allowed = iface.vector_names(*_SETTABLE)
+            hint = _renamed(var, iface) or _hint(var, allowed)
             self.add(path, f"unknown variable {var!r} of {comp} ({iface.model_name})"
-                           f"{_hint(var, allowed)}; parameters and inputs are: {_list(allowed)}")
+                           f"{hint}; parameters and inputs are: {_list(allowed)}")
             return None
         # a scalar for a vector sets every element (``Gamma = 15``)
         vals = value if isinstance(value, list) else [value] * len(names)
@@ -397,6 +398,15 @@ def bind_scenario(scenario: Scenario, file: str, fmu_dir, broken=frozenset()) ->
 def vector_base(name: str) -> str:
     """``eta[3]`` -> ``eta``."""
     return re.sub(r"\[\d+\]$", "", name)
+
+
+# variables renamed for OMSimulator (issue 13): old scenarios get the new name
+_RENAMED = {"model": ("dynamics", "current_model")}
+
+
+def _renamed(name: str, iface: ModelInterface) -> str:
+    new = [n for n in _RENAMED.get(name, ()) if n in iface.variables]
+    return f" (renamed to {new[0]!r})" if new else ""
 
 
 def _a(word: str) -> str:

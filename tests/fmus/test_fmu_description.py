@@ -200,3 +200,20 @@ def test_win64_runtime_only_on_request(source_copy, tmp_path):
     assert "binaries/win64/Reference.dll" in win.namelist()
     page = win.read("documentation/index.html").decode()
     assert "shipped <b>untested</b>" in page and "not shipped" not in page
+
+
+def test_port_table_refuses_what_breaks_other_hosts():
+    from remus_cosim.fmus.ports import Port
+
+    with pytest.raises(ValueError, match="the name 'model' breaks OMSimulator"):
+        Port("model", "parameter", "d", type="Integer", start="a", choices=("a", "b"))
+    with pytest.raises(ValueError, match="type 'String' not in"):
+        Port("label", "parameter", "d", type="String", start="x")
+    with pytest.raises(ValueError, match="only Integer parameters have choices"):
+        Port("shape", "parameter", "d", unit="1", start="a", choices=("a", "b"))
+    with pytest.raises(ValueError, match="start 'c' not in choices"):
+        Port("shape", "parameter", "d", type="Integer", start="c", choices=("a", "b"))
+    p = Port("shape", "parameter", "Shape", type="Integer", start="b", choices=("a", "b"))
+    assert (p.default, p.fmi_min, p.fmi_max) == (2, 1, 2)
+    assert p.fmi_description == 'Shape (1 = "a", 2 = "b")'
+    assert (p.item_name(1), p.item_name(0), p.item_name(3)) == ("a", None, None)
