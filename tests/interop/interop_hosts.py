@@ -216,8 +216,16 @@ def run_ecos_cli(ssp: Path, step: float, start: float, stop: float, workdir: Pat
     The stop time is given half a step late: Ecos adds the step to its time
     (t += h) and runs while ``t + h <= stop``, so with ``stop`` itself the
     rounding of the sum drops the last step (99 of 100 steps at h = 0.01).
+
+    The copy of the ``ecos`` binary is made here unless ``workdir/bin/ecos``
+    exists: a caller that runs other hosts in threads copies it first, because
+    a child forked by another thread while the copy is still open for writing
+    holds that descriptor until its exec, and exec of the copy then fails with
+    ETXTBSY ("Text file busy"; seen once in a full run).
     """
-    exe = ecos_executable(workdir / "bin")
+    exe = workdir / "bin" / "ecos"
+    if not exe.exists():
+        exe = ecos_executable(workdir / "bin")
     cmd = [str(exe), "simulate", "--path", str(ssp), "--stepSize", repr(step),
            "--startTime", repr(start), "--stopTime", repr(stop + step / 2),
            "--parameterSet", "default", "--noParallel", "--logLevel", "warn"]

@@ -69,6 +69,8 @@ def runs(request, real_fmu_dir, tmp_path_factory):
         "ecos-cli": lambda: hosts.run_ecos_cli(ssp, sim.step, sim.start, sim.stop, tmp / "cli",
                                                embedded_python_env()),
     }
+    # the ecos copy before any thread forks a host (run_ecos_cli says why)
+    hosts.ecos_executable(tmp / "cli" / "bin")
     # each host is a subprocess: two at a time (two cores) while our master runs here
     with ThreadPoolExecutor(max_workers=2) as pool:
         futures = {k: pool.submit(f) for k, f in jobs.items()}
