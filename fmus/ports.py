@@ -3,8 +3,9 @@
 One table per FMU drives everything that depends on the interface: the
 pythonfmu registration (value references follow table order), the
 modelDescription.xml post-processing (units, causality/variability/initial,
-min/max, ModelStructure), the HTML documentation inside the FMU, the
-parameter checks at initialisation and docs/fmus.md.
+min/max, the items of choices, ModelStructure), the HTML documentation
+inside the FMU, the parameter checks at initialisation and docs/fmus.md; the
+scenario binding reads the items back (``read_items``) to map item names.
 
 Conventions (docs/architecture.md): vectors are FMI scalars named
 ``name[i]`` with 1-based i (variableNamingConvention="structured"); SI units
@@ -14,9 +15,12 @@ and radians, rpm only where declared as the unit.
 from __future__ import annotations
 
 import math
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree as ET
 
 CAUSALITIES = ("parameter", "input", "output")
 # No String: OMSimulator ignores String start values set before instantiation and its
@@ -255,8 +259,6 @@ def read_items(model_description: bytes) -> dict[str, dict[str, int]]:
     ``fmus.base``) and from FMI Enumeration types (FMUs from elsewhere), so the
     master maps item names to integers for both.
     """
-    from xml.etree import ElementTree as ET
-
     root = ET.fromstring(model_description)
     out: dict[str, dict[str, int]] = {}
     for tool in root.iterfind("VendorAnnotations/Tool"):
@@ -274,11 +276,8 @@ def read_items(model_description: bytes) -> dict[str, dict[str, int]]:
     return out
 
 
-def model_description_bytes(fmu: str | Any) -> bytes:
+def model_description_bytes(fmu: str | Path) -> bytes:
     """modelDescription.xml of an .fmu archive or an extracted FMU folder."""
-    import zipfile
-    from pathlib import Path
-
     p = Path(fmu)
     if p.is_dir():
         return (p / "modelDescription.xml").read_bytes()
