@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .report import _fmt  # one number format for both reports
+
 MAX_METRIC_FIGURES = 8  # histograms/scatters for at most this many metrics
 
 
@@ -190,14 +192,6 @@ def heatmap_figures(plan, runs, fig_dir: Path) -> list[Path]:
             ax.set_title(f"{m} ({label})")
             out.append(_save(fig, fig_dir / f"heatmap_{_safe(label)}_{_safe(m)}.png"))
     return out
-
-
-def _fmt(v) -> str:
-    if v is None:
-        return "&mdash;"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return html.escape(str(v))
 
 
 def build_html(plan, summary, figures: list[Path]) -> str:

@@ -13,7 +13,7 @@ A concrete slave declares ``PORTS`` (see ``fmus.ports``), a one-line
   through ``encode`` / ``decode_like``.
 
 The base handles registration and storage (``self.v``: FMI name -> value),
-parameter checks (NaN, min/max, choices) with a log message naming the
+parameter checks (NaN, min/max, the items of a choice) with a log message naming the
 variable and value, NaN inputs (the step is refused: fmi2Discard with a
 message), divergence (fmi2Discard with a message), FMU state get/set and
 serialisation (JSON, so numpy arrays and generators are encoded), and the
@@ -39,13 +39,13 @@ import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu._version import __version__ as PYTHONFMU_VERSION
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
-from pythonfmu.variables import Boolean, Integer, Real, String
+from pythonfmu.variables import Boolean, Integer, Real
 
 from . import __version__
-from .ports import UNITS, Port, base_name, check_table
+from .ports import ITEMS_TOOL, UNITS, Port, base_name, check_table
 
-_VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+_VAR_CLASSES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool}
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
@@ -282,6 +282,15 @@ class PortSlave(Fmi2Slave):
                              f"({names[0]} ... {names[-1]})")
         self.v.update(zip(names, values, strict=False))  # lengths checked above
 
+    def item(self, name: str) -> str:
+        """The item name of choice parameter ``name`` (checked at initialisation)."""
+        p = self._by_name[name]
+        item = p.item_name(self.v[name])
+        if item is None:  # check_parameters refuses this before setup() runs
+            raise ParameterProblem(f"parameter {name} = {self.v[name]!r} is not one of "
+                                   f"its items {p.items_text()}")
+        return item
+
     def set_outputs(self, **values: Any) -> None:
         """Write outputs by name: vectors by their base name, scalars directly."""
         for k, x in values.items():
@@ -321,8 +330,9 @@ class PortSlave(Fmi2Slave):
                 problems.append(f"parameter {p.name} = {x!r} is below its minimum {p.min!r}")
             if p.max is not None and x > p.max:
                 problems.append(f"parameter {p.name} = {x!r} is above its maximum {p.max!r}")
-            if p.choices is not None and x not in p.choices:
-                problems.append(f"parameter {p.name} = {x!r} is not one of {list(p.choices)}")
+            if p.choices is not None and p.item_name(x) is None:
+                problems.append(f"parameter {p.name} = {x!r} is not one of its items "
+                                f"{p.items_text()}")
         return problems
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
@@ -503,9 +513,18 @@ class PortSlave(Fmi2Slave):
         t0, t1, h = self.DEFAULT_EXPERIMENT
         SubElement(root, "DefaultExperiment",
                    {"startTime": repr(t0), "stopTime": repr(t1), "stepSize": repr(h)})
+        choices = [p for p in self.PORTS if p.choices is not None]
+        if choices:  # the item names of the choice parameters, for the master (fmus.ports)
+            tool = SubElement(SubElement(root, "VendorAnnotations"), "Tool",
+                              {"name": ITEMS_TOOL})
+            tool = SubElement(tool, "Choices")  # FMI 2.0 allows one element in a Tool
+            for p in choices:
+                el = SubElement(tool, "Items", {"variable": p.name})
+                for i, c in enumerate(p.choices, 1):
+                    SubElement(el, "Item", {"name": c, "value": str(i)})
         mv = SubElement(root, "ModelVariables")
         for vr, p in enumerate(self.PORTS):
-            attrs = {"name": p.name, "valueReference": str(vr), "description": p.description,
+            attrs = {"name": p.name, "valueReference": str(vr), "description": p.fmi_description,
                      "causality": p.causality, "variability": p.fmi_variability}
             if p.fmi_initial is not None:
                 attrs["initial"] = p.fmi_initial
@@ -514,11 +533,11 @@ class PortSlave(Fmi2Slave):
             if p.type == "Real":
                 tattrs["unit"] = p.unit
             if p.start is not None:
-                tattrs["start"] = _fmt(p.type, p.start)
-            if p.min is not None:
-                tattrs["min"] = _fmt(p.type, p.min)
-            if p.max is not None:
-                tattrs["max"] = _fmt(p.type, p.max)
+                tattrs["start"] = _fmt(p.type, p.default)
+            if p.fmi_min is not None:
+                tattrs["min"] = _fmt(p.type, p.fmi_min)
+            if p.fmi_max is not None:
+                tattrs["max"] = _fmt(p.type, p.fmi_max)
             SubElement(sv, p.type, tattrs)
         ms = SubElement(root, "ModelStructure")
         index = {p.name: i + 1 for i, p in enumerate(self.PORTS)}

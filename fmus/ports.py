@@ -3,8 +3,9 @@
 One table per FMU drives everything that depends on the interface: the
 pythonfmu registration (value references follow table order), the
 modelDescription.xml post-processing (units, causality/variability/initial,
-min/max, ModelStructure), the HTML documentation inside the FMU, the
-parameter checks at initialisation and docs/fmus.md.
+min/max, the items of choices, ModelStructure), the HTML documentation
+inside the FMU, the parameter checks at initialisation and docs/fmus.md; the
+scenario binding reads the items back (``read_items``) to map item names.
 
 Conventions (docs/architecture.md): vectors are FMI scalars named
 ``name[i]`` with 1-based i (variableNamingConvention="structured"); SI units
@@ -14,12 +15,24 @@ and radians, rpm only where declared as the unit.
 from __future__ import annotations
 
 import math
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree as ET
 
 CAUSALITIES = ("parameter", "input", "output")
-TYPES = ("Real", "Integer", "Boolean", "String")
+# No String: OMSimulator ignores String start values set before instantiation and its
+# command-line host refuses String connectors. No FMI Enumeration either: libcosim
+# ("FMI 2.0 Enumeration variable type not supported, variable ... will be ignored") and
+# Ecos ("No variable named 'mode' of type int") drop Enumeration variables, so a scenario
+# could no longer set them there (measured, docs/interop.md). A choice among names is an
+# Integer with ``choices``: values 1..n in table order, min 1, max n, the items listed in
+# its description and, machine-readably, in the modelDescription's VendorAnnotations
+# (tool "remus-cosim"), from which the master maps the names scenarios write.
+TYPES = ("Real", "Integer", "Boolean")
+ITEMS_TOOL = "remus-cosim"  # VendorAnnotations/Tool name that carries the item names
 
 # FMI 2.0 UnitDefinitions: unit name -> (base-unit exponents, factor).
 # Exponents are over kg, m, s, A, K, mol, cd, rad (FMI 2.0 spec, 2.2.2).
@@ -83,8 +96,9 @@ class Port:
     directly within one communication point (direct feedthrough). The FMUs
     here compute outputs only in doStep, so it is empty everywhere: an input
     set at time t shows in the outputs after the next doStep.
-    ``choices`` (String parameters) are the allowed values, checked at
-    initialisation.
+    ``choices`` (Integer parameters only) are item names, in the order of
+    their values 1, 2, ...; ``start`` is then an item name. The FMU holds and
+    exchanges the integer; scenarios and the master use the names.
     """
 
     name: str
@@ -114,8 +128,18 @@ class Port:
             raise ValueError(f"{where}: parameters and inputs need a start value")
         if self.causality == "output" and self.start is not None:
             raise ValueError(f"{where}: outputs are calculated and take no start value")
-        if self.choices is not None and self.start not in self.choices:
-            raise ValueError(f"{where}: start {self.start!r} not in choices {self.choices}")
+        if self.choices is not None:
+            if self.type != "Integer" or self.causality != "parameter":
+                raise ValueError(f"{where}: only Integer parameters have choices")
+            if len(set(self.choices)) != len(self.choices) or not all(self.choices):
+                raise ValueError(f"{where}: choices {self.choices} must be distinct names")
+            if self.start not in self.choices:
+                raise ValueError(f"{where}: start {self.start!r} not in choices {self.choices}")
+            if self.min is not None or self.max is not None:
+                raise ValueError(f"{where}: the range of a choice is its items; no min/max")
+        if self.name == "model":
+            # OMSimulator's path handling drops an element named "model" (docs/interop.md)
+            raise ValueError(f"{where}: the name 'model' breaks OMSimulator; choose another")
 
     @property
     def fmi_variability(self) -> str:
@@ -132,10 +156,42 @@ class Port:
 
     @property
     def default(self) -> Any:
-        """The value held before initialisation (outputs: zero of the type)."""
+        """The FMI value held before initialisation (outputs: zero of the type)."""
+        if self.choices is not None:
+            return self.item_value(self.start)
         if self.start is not None:
             return self.start
-        return {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}[self.type]
+        return {"Real": 0.0, "Integer": 0, "Boolean": False}[self.type]
+
+    @property
+    def fmi_min(self) -> float | int | None:
+        return 1 if self.choices is not None else self.min
+
+    @property
+    def fmi_max(self) -> float | int | None:
+        return len(self.choices) if self.choices is not None else self.max
+
+    @property
+    def fmi_description(self) -> str:
+        """The description, with the items of a choice (what a user sees in any tool)."""
+        if self.choices is None:
+            return self.description
+        return f"{self.description} ({self.items_text()})"
+
+    def item_value(self, item: str) -> int:
+        """The integer FMI value of item name ``item`` (1-based, table order)."""
+        assert self.choices is not None
+        return self.choices.index(item) + 1
+
+    def item_name(self, value: int) -> str | None:
+        """The item name of FMI value ``value``, or None if it is not an item."""
+        assert self.choices is not None
+        return self.choices[value - 1] if 1 <= value <= len(self.choices) else None
+
+    def items_text(self) -> str:
+        """``1 = "6dof", 2 = "paper_diving"`` (for descriptions and messages)."""
+        assert self.choices is not None
+        return ", ".join(f'{i} = "{c}"' for i, c in enumerate(self.choices, 1))
 
 
 def vector(
@@ -194,3 +250,36 @@ def base_name(name: str) -> tuple[str, int | None]:
         b, i = name[:-1].split("[")
         return b, int(i) - 1
     return name, None
+
+
+def read_items(model_description: bytes) -> dict[str, dict[str, int]]:
+    """Variable -> {item name: value} of every named-choice variable of a modelDescription.
+
+    From this project's VendorAnnotations (``Tool name="remus-cosim"``, written by
+    ``fmus.base``) and from FMI Enumeration types (FMUs from elsewhere), so the
+    master maps item names to integers for both.
+    """
+    root = ET.fromstring(model_description)
+    out: dict[str, dict[str, int]] = {}
+    for tool in root.iterfind("VendorAnnotations/Tool"):
+        if tool.get("name") == ITEMS_TOOL:
+            for el in tool.iterfind("Choices/Items"):
+                out[el.get("variable", "")] = {it.get("name", ""): int(it.get("value", "0"))
+                                               for it in el.iterfind("Item")}
+    types = {st.get("name"): {it.get("name", ""): int(it.get("value", "0"))
+                              for it in st.iterfind("Enumeration/Item")}
+             for st in root.iterfind("TypeDefinitions/SimpleType")}
+    for sv in root.iterfind("ModelVariables/ScalarVariable"):
+        enum = sv.find("Enumeration")
+        if enum is not None and enum.get("declaredType") in types:
+            out[sv.get("name", "")] = types[enum.get("declaredType")]
+    return out
+
+
+def model_description_bytes(fmu: str | Path) -> bytes:
+    """modelDescription.xml of an .fmu archive or an extracted FMU folder."""
+    p = Path(fmu)
+    if p.is_dir():
+        return (p / "modelDescription.xml").read_bytes()
+    with zipfile.ZipFile(p) as z:
+        return z.read("modelDescription.xml")

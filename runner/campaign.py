@@ -398,9 +398,17 @@ def _err(msg: str) -> None:
 
 def load_or_report(path: str, fmu_dir: str | None, runs: int | None = None
                    ) -> CampaignPlan | None:
+    """The plan, or None after printing every problem. Without ``fmu_dir``, the FMUs
+    come from the FMU cache (built there once per source version, saying so)."""
     from remus_cosim.scenarios.schema import ScenarioError
 
     try:
+        if fmu_dir is None:
+            from remus_cosim.fmus.build import MODELS, available_models, cached_fmus
+
+            # every model: the variants may name any of them
+            fmu_dir = str(cached_fmus([m for m in MODELS if m in available_models()],
+                                      say=_err))
         return load_campaign(path, fmu_dir=fmu_dir, runs=runs)
     except ScenarioError as e:
         for p in e.problems:

@@ -173,7 +173,8 @@ def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
     _, err = p.communicate(timeout=120)
     err = (seen + err).decode(errors="replace")
     assert p.returncode == 130, err
-    assert "interrupted (Ctrl-C) at t = " in err and "Traceback" not in err
+    assert "paper_steering: interrupted: Ctrl-C at t = " in err and "Traceback" not in err
+    assert err.count("interrupted") == 1  # said once
     cols, data = read_csv(tmp_path / "results.csv")
     assert 1 < data.shape[0] < 10001
     meta = json.loads((tmp_path / "run.json").read_text())
@@ -194,7 +195,8 @@ def test_ocean_current_fmu_equals_the_plant_start_value(run):
     """The constant OceanCurrent component gives the same run as the start value."""
     short = ("--set", "simulation.stop=30.0")
     a = run("remus6dof_depth_heading", *short)
-    b = run("remus6dof_depth_heading_gauss_markov", *short, "--set", 'current.model="constant"')
+    b = run("remus6dof_depth_heading_gauss_markov", *short,
+            "--set", 'current.current_model="constant"')
     cols_a, da = read_csv(a / "results.csv")
     cols_b, db = read_csv(b / "results.csv")
     _, cur = column(b, "current.current_ned[1]")
@@ -400,3 +402,46 @@ def test_circle_on_dead_reckoning_stays_near_the_circle(run):
           f"dead-reckoning error at the end {drift[-1]:.3f} m")
     assert 0.0 < drift[-1] < 2.0  # the navigation drifts, slowly
     assert m["circles"]["circle"]["rms"] < 1.0
+
+
+def test_parameter_file_equals_the_shipped_set_it_copies(run, fmu_dir, tmp_path):
+    """A coefficient file of one's own (``parameter_file``) reaches the plant: a copy of the
+    printed set gives the printed set's run, which differs from the default set's."""
+    import shutil
+
+    from remus_cosim.plant.params import DATA_DIR
+
+    shutil.copy(DATA_DIR / "prestero2001_printed.toml", tmp_path / "my_set.toml")
+    text = (SCENARIOS / "paper_diving.toml").read_text()
+    mine = tmp_path / "mine.toml"
+    mine.write_text(text.replace('fmu = "RemusPlant"',
+                                 'fmu = "RemusPlant"\nparameter_file = "my_set.toml"', 1)
+                    .replace('file = "reference/', f'file = "{SCENARIOS}/reference/'))
+    short = ("--set", "simulation.stop=20.0")
+    a = tmp_path / "a"
+    assert main(["run", str(mine), "--out", str(a), "--fmu-dir", str(fmu_dir), "--quiet",
+                 "--no-plots", *short]) == 0
+    printed = run("paper_diving", *short, "--set", 'plant.parameter_set="prestero2001_printed"')
+    default = run("paper_diving", *short)
+    for name in ("plant.eta[3]", "plant.eta[5]", "controller.tau[3]"):
+        _, x = column(a, name)
+        _, y = column(printed, name)
+        _, z = column(default, name)
+        np.testing.assert_array_equal(x, y, err_msg=name)
+        assert np.max(np.abs(x - z)) > 1e-6, name  # the sets differ where it shows
+
+
+def test_parameter_file_problems_are_reported(fmu_dir, tmp_path, capsys):
+    text = (SCENARIOS / "paper_diving.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    (tmp_path / "broken.toml").write_text('name = "x"\n[rigid_body]\nm = { value = 1 }\n')
+    bad.write_text(text.replace('fmu = "RemusPlant"',
+                                'fmu = "RemusPlant"\nparameter_file = "broken.toml"', 1)
+                   .replace('fmu = "RbfSmcController"',
+                            'fmu = "RbfSmcController"\nparameter_file = "broken.toml"', 1))
+    assert main(["validate", str(bad), "--fmu-dir", str(fmu_dir)]) == 2
+    err = capsys.readouterr().err
+    assert "components.plant.parameter_file: broken.toml: [rigid_body] m: missing unit" in err
+    assert ("components.controller.parameter_file: controller (RbfSmcController) has no "
+            "coefficient parameters") in err
+    assert "Traceback" not in err

@@ -20,7 +20,7 @@ from remus_cosim.plant.sensors import CHANNELS, Channel, NavigationSensors
 pytestmark = pytest.mark.fmu
 
 NOT_PORTS = {
-    "mode": "the String parameter mode",
+    "mode": "the Enumeration parameter mode",
     "channels": "fixed by mode",
     "name": "a label, not physics",
     "centres": "n_nodes and centre_span (the paper's layout: equal rows, evenly spaced)",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -107,3 +109,111 @@ def test_unknown_model_is_a_build_error(tmp_path):
     with pytest.raises(BuildError, match="unknown FMU.*NoSuchModel.*known: "):
         build_all(tmp_path, ["NoSuchModel"])
     assert set(MODELS) >= set(ALL)
+
+
+# ------------------------------------------------------------------ portability (issue 13)
+def _port_table(model):
+    import importlib
+
+    spec = MODELS[model]
+    return getattr(importlib.import_module(f"remus_cosim.fmus.models.{spec.module}"),
+                   model).PORTS
+
+
+@pytest.mark.parametrize("model", ALL)
+def test_no_string_variable_and_none_named_model(fmu_paths, model):
+    # OMSimulator ignores String start values and breaks on a variable named "model";
+    # libcosim and Ecos drop Enumeration variables
+    md = read_model_description(str(fmu_paths[model]))
+    assert [v.name for v in md.modelVariables if v.type in ("String", "Enumeration")] == []
+    assert "model" not in {v.name.split("[")[0] for v in md.modelVariables}
+
+
+@pytest.mark.parametrize("model", ALL)
+def test_choices_are_integers_with_their_items_declared(fmu_paths, model):
+    """Named choices are Integer variables (libcosim and Ecos drop FMI Enumerations) with
+    min 1, max n, the items in the description and in the VendorAnnotations."""
+    from remus_cosim.fmus.ports import model_description_bytes, read_items
+
+    md = read_model_description(str(fmu_paths[model]))
+    by_name = {v.name: v for v in md.modelVariables}
+    items = read_items(model_description_bytes(fmu_paths[model]))
+    choices = [p for p in _port_table(model) if p.choices is not None]
+    assert set(items) == {p.name for p in choices}
+    for p in choices:
+        v = by_name[p.name]
+        assert v.type == "Integer" and (int(v.min), int(v.max)) == (1, len(p.choices)), p.name
+        assert items[p.name] == {c: i for i, c in enumerate(p.choices, 1)}, p.name
+        # the start is the item's value, counted from 1, not its position from 0
+        assert int(v.start) == p.choices.index(p.start) + 1, p.name
+        assert f'1 = "{p.choices[0]}"' in v.description, p.name
+    expected = {"RemusPlant": {"dynamics", "parameter_set"}, "RemusFossenPlant": set(),
+                "OceanCurrent": {"current_model", "interpolation"}, "Reference": {"trajectory"},
+                "RbfSmcController": {"mode", "rbf_input", "robust", "leakage"},
+                "PidController": {"mode"}, "ComputedTorqueController": {"mode", "parameter_set"}}
+    assert {p.name for p in choices} == expected[model]
+
+
+def test_choice_is_read_and_written_with_the_integer_functions(make):
+    inst = make("RemusPlant", dynamics="paper_steering")
+    vr = inst.vars["dynamics"].valueReference
+    assert inst.slave.getInteger([vr]) == [3]
+    assert inst.get("dynamics") == "paper_steering"
+    inst2 = make("RemusPlant", instance="default")
+    assert inst2.get("dynamics") == "6dof"  # start value 1
+
+
+# ------------------------------------------------------------------ what the host needs (§2)
+def test_documentation_states_what_the_host_needs(fmu_paths):
+    page = zipfile.ZipFile(fmu_paths["RemusPlant"]).read("documentation/index.html").decode()
+    for fact in ("CPython 3.11 or newer", "tested with\n3.11, 3.12 and 3.13",
+                 "scipy and the rest are not needed", "LD_PRELOAD", "PYTHONHOME",
+                 "glibc 2.32", "GLIBCXX_3.4.30", "_Py_NoneStruct",
+                 "the Windows runtime of pythonfmu is not shipped"):
+        assert fact in page, fact
+    assert "docs/" not in page  # it points to nothing outside the FMU
+    assert "Python 3.11 with numpy and scipy" not in page
+
+
+def test_stated_glibc_needs_are_the_binary_s_own():
+    from remus_cosim.fmus.build import PYTHONFMU_DIR, elf_version_needs
+
+    so = PYTHONFMU_DIR / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
+    needs = elf_version_needs(so.read_bytes())
+    assert needs["GLIBC"] == "2.32" and needs["GLIBCXX"] == "3.4.30"
+    objdump = shutil.which("objdump")
+    if objdump is None:
+        pytest.skip("objdump (binutils) not installed: cannot cross-check the ELF reading")
+    out = subprocess.run([objdump, "-T", str(so)], capture_output=True, text=True).stdout
+    for family, version in needs.items():
+        found = {tuple(map(int, v.split("."))) for v in
+                 re.findall(rf"\b{family}_([0-9.]+[0-9])\b", out)}
+        assert max(found) == tuple(map(int, version.split("."))), family
+
+
+def test_win64_runtime_only_on_request(source_copy, tmp_path):
+    plain = zipfile.ZipFile(build_fmu("Reference", tmp_path / "a", src_root=source_copy))
+    assert [n for n in plain.namelist() if n.startswith("binaries/")] == [
+        "binaries/linux64/Reference.so"]
+    win = zipfile.ZipFile(build_fmu("Reference", tmp_path / "b", src_root=source_copy,
+                                    win64=True))
+    assert "binaries/win64/Reference.dll" in win.namelist()
+    page = win.read("documentation/index.html").decode()
+    assert "shipped <b>untested</b>" in page and "not shipped" not in page
+
+
+def test_port_table_refuses_what_breaks_other_hosts():
+    from remus_cosim.fmus.ports import Port
+
+    with pytest.raises(ValueError, match="the name 'model' breaks OMSimulator"):
+        Port("model", "parameter", "d", type="Integer", start="a", choices=("a", "b"))
+    with pytest.raises(ValueError, match="type 'String' not in"):
+        Port("label", "parameter", "d", type="String", start="x")
+    with pytest.raises(ValueError, match="only Integer parameters have choices"):
+        Port("shape", "parameter", "d", unit="1", start="a", choices=("a", "b"))
+    with pytest.raises(ValueError, match="start 'c' not in choices"):
+        Port("shape", "parameter", "d", type="Integer", start="c", choices=("a", "b"))
+    p = Port("shape", "parameter", "Shape", type="Integer", start="b", choices=("a", "b"))
+    assert (p.default, p.fmi_min, p.fmi_max) == (2, 1, 2)
+    assert p.fmi_description == 'Shape (1 = "a", 2 = "b")'
+    assert (p.item_name(1), p.item_name(0), p.item_name(3)) == ("a", None, None)

@@ -125,6 +125,7 @@ def reference_jacobi(fmus: dict[str, str], starts: dict[str, dict], connections,
             for var, value in values.items():
                 vr, typ = vrs[comp][var]
                 setter = {"Real": inst[comp].setReal, "Integer": inst[comp].setInteger,
+                          "Enumeration": inst[comp].setInteger,
                           "Boolean": inst[comp].setBoolean, "String": inst[comp].setString}[typ]
                 setter([vr], [value])
         for s in inst.values():
@@ -215,8 +216,16 @@ def run_ecos_cli(ssp: Path, step: float, start: float, stop: float, workdir: Pat
     The stop time is given half a step late: Ecos adds the step to its time
     (t += h) and runs while ``t + h <= stop``, so with ``stop`` itself the
     rounding of the sum drops the last step (99 of 100 steps at h = 0.01).
+
+    The copy of the ``ecos`` binary is made here unless ``workdir/bin/ecos``
+    exists: a caller that runs other hosts in threads copies it first, because
+    a child forked by another thread while the copy is still open for writing
+    holds that descriptor until its exec, and exec of the copy then fails with
+    ETXTBSY ("Text file busy"; seen once in a full run).
     """
-    exe = ecos_executable(workdir / "bin")
+    exe = workdir / "bin" / "ecos"
+    if not exe.exists():
+        exe = ecos_executable(workdir / "bin")
     cmd = [str(exe), "simulate", "--path", str(ssp), "--stepSize", repr(step),
            "--startTime", repr(start), "--stopTime", repr(stop + step / 2),
            "--parameterSet", "default", "--noParallel", "--logLevel", "warn"]

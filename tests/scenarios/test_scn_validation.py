@@ -111,11 +111,12 @@ def test_good_scenario_binds_vectors_to_scalars(tmp_path, fmu_dir):
 def test_set_overrides_start_values_and_simulation(tmp_path, fmu_dir):
     p = write(tmp_path, "ok.toml", BASE)
     sc = load_scenario(p, ["controller.Gamma=50", "simulation.stop=2.0",
-                           'plant.model="paper_diving"'], fmu_dir=fmu_dir)
+                           'plant.dynamics="paper_diving"'], fmu_dir=fmu_dir)
     assert sc.binding.starts["controller"]["Gamma"] == 50.0
-    assert sc.binding.starts["plant"]["model"] == "paper_diving"
+    # an Enumeration is written by item name and bound to the FMU's integer value
+    assert sc.binding.starts["plant"]["dynamics"] == 2
     assert sc.simulation.n_steps == 200
-    assert parse_override("plant.model=paper_diving") == ("plant", "model", "paper_diving")
+    assert parse_override("plant.dynamics=paper_diving") == ("plant", "dynamics", "paper_diving")
     assert parse_override("plant.eta0=[1,2]") == ("plant", "eta0", [1, 2])
 
 
@@ -174,3 +175,19 @@ def test_info_prints_the_interface(fmu_dir, capsys):
     assert "  propeller_rpm            Real     continuous [rpm] = 0.0" in out
     assert main(["info", "Nope", "--fmu-dir", str(fmu_dir)]) == 2
     assert "Nope: FMU not found at" in capsys.readouterr().err
+
+
+def test_choices_bind_item_names_to_values_for_both_kinds(tmp_path, fmu_dir):
+    """An Integer choice (this project's FMUs) and an FMI Enumeration (an FMU from
+    elsewhere) are both written by item name and bound to the item's value."""
+    p = write(tmp_path, "ok.toml", BASE)
+    sc = load_scenario(p, ['plant.dynamics="paper_steering"', 'reference.trajectory="step"'],
+                       fmu_dir=fmu_dir)
+    assert sc.binding.starts["plant"]["dynamics"] == 3
+    assert sc.binding.starts["reference"]["trajectory"] == 3
+    iface = sc.binding.interfaces["reference"]
+    assert iface.variables["trajectory"].type == "Enumeration"
+    assert iface.variables["trajectory"].item_name(3) == "step"
+    with pytest.raises(ScenarioError, match=r"reference.trajectory is a choice; got 'helix', "
+                                            r"expected one of its item names: 'circle'"):
+        load_scenario(p, ['reference.trajectory="helix"'], fmu_dir=fmu_dir)
