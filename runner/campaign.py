@@ -466,6 +466,9 @@ def _print_headline(out: Path) -> None:
         return
     s = json.loads(p.read_text())
     for label, v in s.get("variants", {}).items():
+        if not v["n"]:
+            print(f"  {label}: no runs done yet")
+            continue
         line = f"  {label}: {v['n']} runs, failure rate {v['failure_rate']:.1%}"
         if v.get("pass_rate") is not None:
             line += f", pass rate {v['pass_rate']:.1%}"
