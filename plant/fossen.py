@@ -86,6 +86,7 @@ import numpy as np
 from .interface import PlantInputs, PlantOutputs
 
 _cos, _sin, _sqrt, _atan2, _exp = math.cos, math.sin, math.sqrt, math.atan2, math.exp
+_ceil = math.ceil
 
 _FOSSEN = "Fossen (2021) Handbook 2nd ed.; remus100 of MSS / PythonVehicleSimulator"
 
@@ -93,6 +94,30 @@ _FOSSEN = "Fossen (2021) Handbook 2nd ed.; remus100 of MSS / PythonVehicleSimula
 def _p(value, unit: str, source: str):
     """A parameter default carrying its unit and source (read by docs and tests)."""
     return field(default=value, metadata={"unit": unit, "source": source})
+
+
+# Hoerner's 2-D cross-flow drag coefficient of a section against B/(2T), the
+# curve as digitised in Fossen's code (PythonVehicleSimulator gnc.Hoerner, MSS
+# Hoerner.m; S. F. Hoerner, Fluid-Dynamic Drag, 1965).
+HOERNER_B_2T = (0.0109, 0.1766, 0.3530, 0.4519, 0.4728, 0.4929, 0.4933, 0.5585, 0.6464, 0.8336,
+                0.9880, 1.3081, 1.6392, 1.8600, 2.3129, 2.6000, 3.0088, 3.4508, 3.7379, 4.0031)
+HOERNER_CD = (1.9661, 1.9657, 1.8976, 1.7872, 1.5837, 1.2786, 1.2108, 1.0836, 0.9986, 0.8796,
+              0.8284, 0.7599, 0.6914, 0.6571, 0.6307, 0.5962, 0.5868, 0.5859, 0.5599, 0.5593)
+
+
+def hoerner_cd_2d(beam: float, draft: float) -> float:
+    """Hoerner's 2-D drag coefficient at B/(2T): linear interpolation in the table above.
+
+    Clamped to the end values outside the table, as numpy.interp (which
+    Fossen's code uses) does. remus100 calls it with B = T = D: B/(2T) = 0.5.
+    """
+    if not (beam > 0.0 and draft > 0.0):
+        raise ValueError(f"hoerner_cd_2d: beam and draft must be > 0, got {beam!r}, {draft!r}")
+    return float(np.interp(beam / (2.0 * draft), HOERNER_B_2T, HOERNER_CD))
+
+
+HOERNER_CD_2D_CIRCLE = hoerner_cd_2d(1.0, 1.0)  # 1.19773...: B/(2T) = 0.5
+FOSSEN_CROSSFLOW_STRIPS = 20  # Fossen's crossFlowDrag: n = 20, 21 stations, dx = L/20
 
 
 class FossenParameterError(ValueError):
@@ -130,10 +155,14 @@ class FossenRemus100Params:
     zeta_pitch: float = _p(0.8, "-", f"pitch damping ratio; {_FOSSEN}")
     T_yaw: float = _p(1.0, "s", f"linear yaw damping M_66/T_yaw; {_FOSSEN}")
     damping_fade: float = _p(3.0, "s/m", f"surge, sway linear damping times exp(-3 U_r); {_FOSSEN}")
-    crossflow_cd_2d: float = _p(1.1977, "-", "Hoerner's 2-D cross-flow coefficient at B/(2T) = "
-                                "0.5 (circular section), linear interpolation of Fossen's "
-                                "digitised Hoerner curve between (0.4933, 1.2108) and "
-                                "(0.5585, 1.0836); Fossen gnc.Hoerner")
+    crossflow_cd_2d: float = _p(HOERNER_CD_2D_CIRCLE, "-", "Hoerner's 2-D cross-flow drag "
+                                "coefficient of the hull section, hoerner_cd_2d(D, D) (B/(2T) = "
+                                "0.5: a circle), interpolated in Fossen's digitised Hoerner "
+                                "curve as his remus100 does; Fossen gnc.Hoerner")
+    crossflow_strips: int = _p(FOSSEN_CROSSFLOW_STRIPS, "-", "cross-flow drag: n > 0 sums n + 1 "
+                               "stations x_i = -L/2 + i L/n, each weighted L/n, as Fossen's "
+                               "crossFlowDrag does with n = 20 (default); 0 integrates the "
+                               "strip-theory expression exactly over [-L/2, L/2]")
     prop_diameter: float = _p(0.14, "m", f"propeller diameter (5.5 in); {_FOSSEN}")
     thrust_deduction: float = _p(0.1, "-", f"thrust deduction t; {_FOSSEN}")
     advance_speed_ratio: float = _p(0.944, "-", "V_a = (1 - w) U with 1 - w = 0.944; "
@@ -177,6 +206,10 @@ class FossenRemus100Params:
         if self.diameter >= self.length:
             problems.append(f"diameter: must be < length for a prolate spheroid, got "
                             f"{self.diameter!r} >= {self.length!r}")
+        n = self.crossflow_strips
+        if int(n) != n or n < 0:
+            problems.append(f"crossflow_strips: must be an integer >= 0 (0: exact integral, "
+                            f"20: Fossen's code), got {n!r}")
         if self.rpm_min > self.rpm_max:
             problems.append(f"rpm_min: must be <= rpm_max, got {self.rpm_min!r} > {self.rpm_max!r}")
         if not 0.0 <= self.thrust_deduction < 1.0:
@@ -330,8 +363,9 @@ def build_model(params: FossenRemus100Params | None = None) -> FossenRemus100Mod
         W - B, W * p.x_g - B * p.x_b, W * p.y_g - B * p.y_b, W * p.z_g - B * p.z_b,
         # lifting body: 1/2 rho S, CL_alpha, CD_0, 1/(pi e AR)
         half_rho * S, CL_alpha, CD_0, 1.0 / (math.pi * p.oswald * AR),
-        # cross-flow: -1/2 rho D Cd_2D, L/2
+        # cross-flow: -1/2 rho D Cd_2D, L/2, Fossen's station table (None: exact integral)
         -half_rho * p.diameter * p.crossflow_cd_2d, p.length / 2.0,
+        crossflow_station_table(p.length, int(p.crossflow_strips)),
         # propeller: (1-t) rho Dp^4, rho Dp^5 scale, KT_0, KT slope, KQ_0, KQ slope, 0.944/Dp
         (1.0 - p.thrust_deduction) * p.rho * Dp**4, p.prop_roll_torque_scale * p.rho * Dp**5,
         p.KT_0, (p.KT_max - p.KT_0) / p.J_max, p.KQ_0, (p.KQ_max - p.KQ_0) / p.J_max,
@@ -390,8 +424,53 @@ def crossflow_integrals(v_r: float, r: float, half_length: float) -> tuple[float
             ((g2 * s2 - g1 * s1) / 4.0 - v_r * (g2 - g1) / 3.0) / (r * r))
 
 
+def crossflow_station_table(length: float, n: int) -> tuple | None:
+    """Fossen's stations x_i = -L/2 + i L/n, i = 0..n, as weighted prefix sums.
+
+    ``(n + 1, 1/dx, Q0, Q1, Q2, Q3, T0, T1, T2, T3)`` with ``Qk[j] = dx
+    sum_{i<j} x_i^k`` and the totals ``Tk = Qk[n + 1]``; None for n = 0 (the
+    exact integral). What ``crossflow_station_sums`` and the right-hand side read.
+    """
+    if n == 0:
+        return None
+    dx = length / n
+    xs = [-length / 2.0 + i * dx for i in range(n + 1)]
+    prefix = []
+    for k in range(4):
+        acc, col = 0.0, [0.0]
+        for x in xs:
+            acc += x**k
+            col.append(acc * dx)
+        prefix.append(tuple(col))
+    return (n + 1, 1.0 / dx, *prefix, *(col[-1] for col in prefix))
+
+
+def crossflow_station_sums(v_r: float, r: float, table: tuple) -> tuple[float, float]:
+    """Fossen's station sums  sum |s_i| s_i dx  and  sum x_i |s_i| s_i dx,  s_i = v_r + x_i r.
+
+    Fossen's crossFlowDrag (PythonVehicleSimulator gnc.py, MSS crossFlowDrag.m)
+    loops over the n + 1 stations of ``crossflow_station_table``. The same sum
+    in closed form: s_i has one sign on each side of x0 = -v_r/r, so with j
+    stations before x0 (sign -sgn(r)) and the rest after (sign sgn(r)), each
+    side is sign * (v_r^2 Q0 + 2 v_r r Q1 + r^2 Q2) (times x: Q1, Q2, Q3). A
+    station at s_i = 0 adds nothing on either side, so rounding in j is harmless.
+    The right-hand side has this arithmetic written out.
+    """
+    m, inv_dx, Q0, Q1, Q2, Q3, T0, T1, T2, T3 = table
+    if r == 0.0:
+        j, sign = 0, (1.0 if v_r > 0.0 else -1.0)
+    else:  # j = number of stations with x_i < x0 (station index of x0, clamped, rounded up)
+        j = math.ceil(min(max(0.5 * (m - 1) - v_r / r * inv_dx, 0.0), m))
+        sign = 1.0 if r > 0.0 else -1.0
+    v2, vr2, r2 = v_r * v_r, 2.0 * v_r * r, r * r
+    a_j = v2 * Q0[j] + vr2 * Q1[j] + r2 * Q2[j]
+    b_j = v2 * Q1[j] + vr2 * Q2[j] + r2 * Q3[j]
+    return (sign * (v2 * T0 + vr2 * T1 + r2 * T2 - 2.0 * a_j),
+            sign * (v2 * T1 + vr2 * T2 + r2 * T3 - 2.0 * b_j))
+
+
 # index of the propeller constants in model.c (counted from build_model's layout)
-_I_PROP = 4 + 9 + 6 + 7 + 4 + 4 + 2
+_I_PROP = 4 + 9 + 6 + 7 + 4 + 4 + 3
 
 # ---------------------------------------------------------------------------
 # Right-hand side
@@ -462,7 +541,7 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
      D11, D22, D33, D44, D55, D66, fade,
      WmB, gx, gy, gz,
      qS, CL_a, CD_0, ind_k,
-     cf_k, half_L,
+     cf_k, half_L, cf_tab,
      thrust_k, torque_k, KT_0, KT_J, KQ_0, KQ_J, ja_k,
      k_rud, k_stern, x_fin,
      inv_Tf, inv_Tn,
@@ -530,10 +609,23 @@ def _rhs(x: list, u: tuple, c: tuple) -> list:
     else:
         X -= qS * Ur2 * CD_0  # alpha = 0: drag only, along -x
 
-    # cross-flow drag, horizontal plane, exact strip integral
-    I0, I1 = crossflow_integrals(vr, r, half_L)
-    Y += cf_k * I0
-    N += cf_k * I1
+    # cross-flow drag, horizontal plane: Fossen's station sum, or the exact integral
+    if cf_tab is None:
+        I0, I1 = crossflow_integrals(vr, r, half_L)
+        Y += cf_k * I0
+        N += cf_k * I1
+    else:  # crossflow_station_sums written out (a call costs 10 % of the rhs)
+        ms, inv_dx, Q0, Q1, Q2, Q3, T0, T1, T2, T3 = cf_tab
+        if r == 0.0:
+            j, kk = 0, (cf_k if vr > 0.0 else -cf_k)
+        else:
+            j = _ceil(min(max(0.5 * (ms - 1) - vr / r * inv_dx, 0.0), ms))
+            kk = cf_k if r > 0.0 else -cf_k
+        v2, vr2, r2 = vr * vr, 2.0 * vr * r, r * r
+        Y += kk * (v2 * T0 + vr2 * T1 + r2 * T2
+                   - 2.0 * (v2 * Q0[j] + vr2 * Q1[j] + r2 * Q2[j]))
+        N += kk * (v2 * T1 + vr2 * T2 + r2 * T3
+                   - 2.0 * (v2 * Q1[j] + vr2 * Q2[j] + r2 * Q3[j]))
 
     # C_RB(nu_r) nu_r: m (w x v + w x (w x r_g)), w x (I_o w) + m r_g x (w x v)
     oxv1 = q * wr - r * vr

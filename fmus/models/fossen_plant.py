@@ -20,9 +20,12 @@ _DEFAULT = FossenRemus100Params()
 
 
 def _parameter_port(f) -> Port:
-    return Port(f.name, "parameter", f"Fossen REMUS 100 parameter {f.name} "
-                f"(source: {f.metadata.get('source', '')})",
-                unit=fmi_unit(f.metadata.get("unit", "")), start=float(getattr(_DEFAULT, f.name)))
+    text = f"Fossen REMUS 100 parameter {f.name} (source: {f.metadata.get('source', '')})"
+    start = getattr(_DEFAULT, f.name)
+    if isinstance(start, int):  # a count (crossflow_strips): an FMI Integer
+        return Port(f.name, "parameter", text, type="Integer", start=start, min=0)
+    return Port(f.name, "parameter", text, unit=fmi_unit(f.metadata.get("unit", "")),
+                start=float(start))
 
 
 class RemusFossenPlant(PlantSlave):

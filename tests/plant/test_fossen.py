@@ -20,6 +20,9 @@ from remus_cosim.plant.fossen import (
     build_model,
     coriolis_from_mass,
     crossflow_integrals,
+    crossflow_station_sums,
+    crossflow_station_table,
+    hoerner_cd_2d,
     lamb_k_factors,
     prepare_inputs,
     rhs,
@@ -97,6 +100,17 @@ def test_coriolis_matrices_skew_symmetric_and_munk_terms_zeroed():
 # the fast scalar right-hand side against a matrix-form reference written here
 
 
+def fossen_station_loop(v_r, r, L, n):
+    """The station loop of Fossen's crossFlowDrag as he describes it: x from -L/2 in steps L/n."""
+    dx, xL, Y, N = L / n, -L / 2, 0.0, 0.0
+    for _ in range(n + 1):
+        s = v_r + xL * r
+        Y += abs(s) * s * dx
+        N += xL * abs(s) * s * dx
+        xL += dx
+    return Y, N
+
+
 def reference_rhs(x, u, model=MODEL):
     """Fossen's equations in matrix form, written independently of plant.fossen's scalar code."""
     P = model.params
@@ -143,13 +157,18 @@ def reference_rhs(x, u, model=MODEL):
     Fd, Fl = 0.5 * rho * U_r**2 * S * CD, 0.5 * rho * U_r**2 * S * CL
     tau[0] += -math.cos(alpha) * Fd + math.sin(alpha) * Fl
     tau[2] += -math.sin(alpha) * Fd - math.cos(alpha) * Fl
-    # cross-flow by many strips (midpoint rule), not the closed form
-    xs = np.linspace(-0.8, 0.8, 40001)
-    xm, dx = 0.5 * (xs[1:] + xs[:-1]), xs[1] - xs[0]
-    s = vr + xm * nu_r[5]
+    # cross-flow: Fossen's loop over 21 stations, or many strips (midpoint rule) for
+    # the exact option; neither is the closed form of plant.fossen
     k = -0.5 * rho * P.diameter * P.crossflow_cd_2d
-    tau[1] += k * np.sum(np.abs(s) * s) * dx
-    tau[5] += k * np.sum(xm * np.abs(s) * s) * dx
+    if P.crossflow_strips:
+        Yh, Nh = fossen_station_loop(vr, nu_r[5], P.length, P.crossflow_strips)
+    else:
+        xs = np.linspace(-0.8, 0.8, 40001)
+        xm, dx = 0.5 * (xs[1:] + xs[:-1]), xs[1] - xs[0]
+        s = vr + xm * nu_r[5]
+        Yh, Nh = np.sum(np.abs(s) * s) * dx, np.sum(xm * np.abs(s) * s) * dx
+    tau[1] += k * Yh
+    tau[5] += k * Nh
     tau += np.asarray(u.tau_ext, float)
     nu_r_dot = np.linalg.solve(model.M, tau - C @ nu_r - Dm @ nu_r - g)
     w = nu[3:]
@@ -159,10 +178,14 @@ def reference_rhs(x, u, model=MODEL):
     return np.concatenate([R @ nu[:3], T @ w, nu_dot, act])
 
 
-@pytest.mark.parametrize("model", [MODEL, build_model(P.replace(x_g=0.01, y_g=-0.005))],
-                         ids=["fossen", "cg_offset_xyz"])
+EXACT = build_model(P.replace(crossflow_strips=0))
+
+
+@pytest.mark.parametrize("model", [MODEL, build_model(P.replace(x_g=0.01, y_g=-0.005)), EXACT],
+                         ids=["fossen", "cg_offset_xyz", "exact_crossflow"])
 def test_scalar_rhs_matches_matrix_reference(model):
-    assert model.c[-1] == (model is MODEL)  # z-offset-only sparse M^-1, and the general path
+    # the z-offset-only sparse M^-1, and the general path for the x, y offsets
+    assert model.c[-1] == (model.params.x_g == 0.0 == model.params.y_g)
     rng = np.random.default_rng(7)
     for _ in range(6):
         x = np.concatenate([
@@ -185,6 +208,40 @@ def test_crossflow_integral_exact_against_fine_strips():
         I0, I1 = crossflow_integrals(v, r, 0.8)
         assert I0 == pytest.approx(np.sum(np.abs(s) * s) * dx, rel=1e-8, abs=1e-12)
         assert I1 == pytest.approx(np.sum(xm * np.abs(s) * s) * dx, rel=1e-8, abs=1e-12)
+
+
+def test_crossflow_station_sums_equal_fossens_loop():
+    # closed form of the 21-station sum against the loop, including sign changes between
+    # stations, a zero crossing on a station (v = 0.08, r = 0.1: x0 = -0.8) and r = 0
+    table = crossflow_station_table(1.6, 20)
+    rng = np.random.default_rng(5)
+    cases = [(0.3, 0.0), (-0.2, 0.1), (0.05, -0.4), (0.0, 0.3), (-0.1, 0.0), (0.0, 0.0),
+             (0.08, 0.1), (0.08, -0.1), (0.0, 1e-300), *rng.normal(size=(200, 2))]
+    for v, r in cases:
+        got = crossflow_station_sums(v, r, table)
+        want = fossen_station_loop(v, r, 1.6, 20)
+        scale = 1.6 * (abs(v) + 0.8 * abs(r)) ** 2
+        assert abs(got[0] - want[0]) <= 1e-14 * scale and abs(got[1] - want[1]) <= 1e-14 * scale
+    # where the two definitions differ: the 21 stations span 1.05 L, so a pure sway
+    # velocity gets 21/20 of the integral, the sway-yaw moment 2 v r sum(x^2) dx
+    # 1.155 times it, and a pure yaw rate (sum |x|^3) 1.21 times it
+    I0_sum, _ = crossflow_station_sums(0.3, 0.0, table)
+    assert I0_sum / crossflow_integrals(0.3, 0.0, 0.8)[0] == pytest.approx(21 / 20, rel=1e-14)
+    for (v, r), ratio in (((0.3, 0.05), 1.155), ((0.0, 0.2), 1.21)):
+        _, I1_sum = crossflow_station_sums(v, r, table)
+        assert I1_sum / crossflow_integrals(v, r, 0.8)[1] == pytest.approx(ratio, rel=1e-12)
+    assert crossflow_station_table(1.6, 0) is None
+
+
+def test_hoerner_coefficient_interpolated_like_fossens_code():
+    # B/(2T) = 0.5 lies between the table points (0.4933, 1.2108) and (0.5585, 1.0836)
+    want = 1.2108 + (0.5 - 0.4933) / (0.5585 - 0.4933) * (1.0836 - 1.2108)
+    assert hoerner_cd_2d(0.19, 0.19) == pytest.approx(want, rel=1e-15)
+    assert P.crossflow_cd_2d == hoerner_cd_2d(P.diameter, P.diameter)
+    assert P.crossflow_cd_2d != 1.1977  # not the rounded constant of earlier versions
+    assert hoerner_cd_2d(1.0, 100.0) == 1.9661 and hoerner_cd_2d(100.0, 1.0) == 0.5593  # clamped
+    with pytest.raises(ValueError, match="beam and draft must be > 0"):
+        hoerner_cd_2d(0.0, 1.0)
 
 
 def test_list_rk4_equals_plant_integrators_rk4_step():
@@ -306,10 +363,11 @@ def test_steady_turn_rudder_10_deg_turns_to_port(turn):
     u, v, r = x[6], x[7], x[11]
     assert r < 0.0  # project convention: positive rudder turns to port
     psi_dot = xdot[5]
-    assert psi_dot == pytest.approx(-0.1102, abs=5e-4)
+    # Fossen's published code: 5.89 deg/s and 24.55 m (issue 12); here 5.894 and 24.58
+    assert psi_dot / DEG == pytest.approx(-5.89, rel=1e-3)
     U_h = math.hypot(xdot[0], xdot[1])
     radius = U_h / abs(psi_dot)
-    assert radius == pytest.approx(22.9, abs=0.1)
+    assert radius == pytest.approx(24.577, abs=0.005)
     # the trajectory of the last 60 s is a circle of that radius, centred to port
     pts = turn[-1200:, :2]
     A = np.c_[2 * pts, np.ones(len(pts))]
@@ -320,6 +378,19 @@ def test_steady_turn_rudder_10_deg_turns_to_port(turn):
     port = np.array([math.sin(psi), -math.cos(psi)])  # port side in NED
     assert to_centre @ port / np.linalg.norm(to_centre) > 0.99
     assert 2.4 < u < 2.6 and v > 0.0
+
+
+def test_exact_crossflow_option_turns_tighter():
+    # crossflow_strips = 0: the exact strip integral; 15 % less r^2 yaw moment than the sum
+    u = PlantInputs(rudder=10 * DEG, propeller_rpm=1525.0)
+    plant = FossenRemus100Plant(P.replace(crossflow_strips=0))
+    x = plant.initial_state(np.zeros(6), np.zeros(6))
+    for k in range(3000):
+        x = plant.step(x, u, k * 0.05, 0.05)
+    xdot = rhs(0.0, x, u, plant.model)
+    assert np.abs(xdot[6:12]).max() < 1e-9
+    assert xdot[5] / DEG == pytest.approx(-6.3166, abs=5e-4)
+    assert math.hypot(xdot[0], xdot[1]) / abs(xdot[5]) == pytest.approx(22.918, abs=0.005)
 
 
 def test_stern_plane_5_deg_pitches_nose_down_and_dives(dive):
@@ -421,6 +492,9 @@ def test_bad_inputs_and_configuration_are_clear_errors():
         plant.initial_state(np.zeros(5), np.zeros(6))
     with pytest.raises(FossenParameterError, match="rho: must be > 0"):
         FossenRemus100Params(rho=-1.0)
+    for bad in (-1, 2.5):
+        with pytest.raises(FossenParameterError, match="crossflow_strips: must be an integer"):
+            FossenRemus100Params(crossflow_strips=bad)
     with pytest.raises(FossenParameterError, match="unknown parameter"):
         FossenRemus100Params().replace(rhoo=1000.0)
 
