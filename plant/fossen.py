@@ -7,9 +7,10 @@ Here it is written from the equations, with its own structure: a pure
 right-hand side ``rhs(t, x, u, model) -> x_dot`` and classical RK4 (the
 tableau of ``plant.integrators.rk4_step``, run on float lists by
 ``rk4_advance``). Facts and their sources are on the fields of
-``FossenRemus100Params``. Where this departs from Fossen's published code
-(RK4 instead of Euler, exact cross-flow integral, flow from astern, 3-D
-current, advance speed through the water) is listed in docs/fossen.md.
+``FossenRemus100Params``. The version followed (the 2024 remus100 of
+PythonVehicleSimulator and MSS, not the 2025 one) and where this departs from
+it (RK4 instead of Euler, flow from astern, 3-D current, advance speed through
+the water) are in docs/fossen.md.
 
 Equations of motion (Fossen 2021, the 6-DOF model in relative velocity for a
 constant irrotational current), body origin CO at the centre of buoyancy:
@@ -46,9 +47,10 @@ input ``current_ned`` is held over a communication step).
   axes. Acts at the CO (no moment).
 - tau_crossflow: strip theory in the horizontal plane (Fossen 2021, ch. 6),
   ``Y = -1/2 rho D Cd_2D int |v_r + x r| (v_r + x r) dx`` and ``N`` with an
-  extra ``x``, over ``x in [-L/2, L/2]``, with Hoerner's 2-D coefficient.
-  Integrated exactly here (Fossen's code sums 21 rectangles of L/20: 5 %
-  more from v_r^2 and 15 % more from r^2; see docs/fossen.md).
+  extra ``x``, over ``x in [-L/2, L/2]``, with Hoerner's 2-D coefficient
+  (``hoerner_cd_2d``). By default as Fossen's crossFlowDrag computes it: a
+  sum over the 21 stations x_i = -L/2 + i L/20, each weighted L/20 (a span of
+  1.05 L); ``crossflow_strips = 0`` integrates exactly (docs/fossen.md).
 - tau_act: propeller thrust ``(1 - t) rho D_p^4 (KT_0 n^2 + KT_J (V_a / D_p)
   n)`` and roll torque ``rho D_p^5 (KQ_0 n^2 + KQ_J (V_a/D_p) n) / 10``
   (linearised Wageningen curves, n in rev/s, ``V_a = 0.944 U_r``); fin lift
