@@ -3,9 +3,13 @@
 A concrete slave declares ``PORTS`` (see ``fmus.ports``), a one-line
 ``MODEL_DESCRIPTION``, an HTML fragment ``DOC_EQUATIONS`` and implements
 
-- ``setup()``: at fmi2ExitInitializationMode, build the library objects from
-  the parameters (``self.v``), set the initial state and initial outputs;
-  raise ``ParameterProblem`` for an impossible parameter;
+- ``setup()``: build the library objects from the parameters (``self.v``),
+  set the initial state and the initial outputs from the parameters and the
+  inputs; raise ``ParameterProblem`` for an impossible parameter. Called at
+  fmi2ExitInitializationMode and, in Initialization Mode, whenever an output
+  is read after a value was set (so it must rebuild everything, and touch
+  nothing else); ``INITIAL_INPUTS`` declares which inputs the initial outputs
+  read;
 - ``step(t, h)``: one communication step; raise ``Diverged`` instead of
   committing a non-finite state;
 - ``internal_state()`` / ``restore_internal_state(d)``: the complete state
@@ -185,6 +189,10 @@ class PortSlave(Fmi2Slave):
     MODEL_DESCRIPTION = ""
     DOC_EQUATIONS = ""  # HTML fragment for documentation/index.html
     DEFAULT_EXPERIMENT = (0.0, 100.0, 0.01)  # start, stop, step size [s]
+    # Initialization Mode: output base name -> the input base names it depends on
+    # there (besides the parameters); outputs not named depend on parameters only.
+    # Written to ModelStructure/InitialUnknowns.
+    INITIAL_INPUTS: dict[str, tuple[str, ...]] = {}
 
     AUTHOR = "remus-cosim contributors"
     LICENSE = "MIT"
@@ -213,6 +221,7 @@ class PortSlave(Fmi2Slave):
         self._flat_name_cache: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._real_readers: dict[tuple, Any] = {}  # value references -> reader (get_real)
         self._real_writers: dict[tuple, tuple[str, ...]] = {}  # -> names (set_real)
+        self._outputs_on_demand(False)  # in case fmi2Reset re-runs __init__ in that mode
         self.initialized = False
         self.failed: str | None = None  # why initialisation failed
         self.start_time = 0.0
@@ -332,7 +341,7 @@ class PortSlave(Fmi2Slave):
     def _park_references(self) -> None:
         _PARKED.extend((type(self), self, self.log_queue))
 
-    for _name in ("enter_initialization_mode", "terminate", "get_integer",
+    for _name in ("terminate", "get_integer",
                   "get_boolean", "get_string", "set_integer", "set_boolean",
                   "set_string"):
         locals()[_name] = _guarded(_name)
@@ -374,8 +383,69 @@ class PortSlave(Fmi2Slave):
             self._park_references()
             raise
 
+    # ------------------------------------------------------------ Initialization Mode
+    # FMI 2.0 lets an importer set inputs and read outputs between
+    # fmi2EnterInitializationMode and fmi2ExitInitializationMode (libcosim, Ecos
+    # and the runner's master all propagate connections there); what it reads
+    # must follow what it set, as the InitialUnknowns dependencies declare. So
+    # in that mode the instance carries its own get_* / set_* (instance
+    # attributes shadow the class's methods): a set marks the outputs stale, a
+    # get first recomputes them with setup(). exitInitializationMode drops the
+    # shadows, so Step Mode runs the class's methods and pays nothing.
+    _SETTERS = ("set_real", "set_integer", "set_boolean", "set_string")
+    _GETTERS = ("get_real", "get_integer", "get_boolean", "get_string")
+
+    def enter_initialization_mode(self) -> None:
+        try:
+            Fmi2Slave.enter_initialization_mode(self)
+            self._outputs_on_demand(True)
+        except BaseException:
+            self._park_references()
+            raise
+
+    def _outputs_on_demand(self, on: bool) -> None:
+        """Install (on) or remove the Initialization Mode get_* / set_* shadows."""
+        d = self.__dict__
+        for name in (*self._SETTERS, *self._GETTERS):
+            d.pop(name, None)
+        if not on:
+            return
+        self._outputs_stale = True
+        cls = type(self)
+        for name in self._SETTERS:
+            d[name] = self._marking_stale(getattr(cls, name))
+        for name in self._GETTERS:
+            d[name] = self._refreshing(getattr(cls, name))
+
+    def _marking_stale(self, setter):
+        def set_and_mark(vrs, values):
+            setter(self, vrs, values)
+            self._outputs_stale = True
+        return set_and_mark
+
+    def _refreshing(self, getter):
+        def refresh_and_get(vrs):
+            if self._outputs_stale:
+                self._refresh_initial_outputs()
+            return getter(self, vrs)
+        return refresh_and_get
+
+    def _refresh_initial_outputs(self) -> None:
+        """Outputs from the parameters and inputs set so far (Initialization Mode).
+
+        A problem leaves the outputs as they are and is not logged here:
+        exitInitializationMode checks and sets up again and reports it once.
+        """
+        self._outputs_stale = False
+        try:
+            if not self.check_parameters():
+                self.setup()
+        except Exception:  # reported by exitInitializationMode
+            return
+
     def exit_initialization_mode(self) -> None:
         """Check the parameters and set up; on failure log at fmi2Error, never raise."""
+        self._outputs_on_demand(False)
         try:
             problems = self.check_parameters()
             if not problems:
@@ -523,14 +593,17 @@ class PortSlave(Fmi2Slave):
         ms = SubElement(root, "ModelStructure")
         index = {p.name: i + 1 for i, p in enumerate(self.PORTS)}
         outs = [p for p in self.PORTS if p.causality == "output"]
-        params = " ".join(str(index[p.name]) for p in self.PORTS if p.causality == "parameter")
+        params = [index[p.name] for p in self.PORTS if p.causality == "parameter"]
         if outs:
             el = SubElement(ms, "Outputs")
             for p in outs:  # no direct feedthrough: outputs change only in doStep
                 SubElement(el, "Unknown", {"index": str(index[p.name]), "dependencies": ""})
             el = SubElement(ms, "InitialUnknowns")
-            for p in outs:  # initial outputs are computed from the parameters
-                SubElement(el, "Unknown", {"index": str(index[p.name]), "dependencies": params})
+            for p in outs:  # from the parameters and the inputs of INITIAL_INPUTS
+                deps = params + [index[n] for b in self.INITIAL_INPUTS.get(base_name(p.name)[0], ())
+                                 for n in self._vectors.get(b, (b,))]
+                SubElement(el, "Unknown", {"index": str(index[p.name]),
+                                           "dependencies": " ".join(map(str, sorted(deps)))})
         package = type(self).__module__.split(".")[0]
         digest = hashlib.sha256(package.encode() + b"\0" + tostring(root)).hexdigest()
         d = digest

@@ -79,10 +79,10 @@ def fmi_unit(toml_unit: str) -> str:
 class Port:
     """One FMI scalar variable.
 
-    ``depends`` (outputs only) lists the inputs the output depends on
-    directly within one communication point (direct feedthrough). The FMUs
-    here compute outputs only in doStep, so it is empty everywhere: an input
-    set at time t shows in the outputs after the next doStep.
+    In Step Mode the FMUs here compute outputs only in doStep (no direct
+    feedthrough: an input set at time t shows in the outputs after the next
+    doStep). In Initialization Mode the outputs follow the inputs the slave's
+    ``INITIAL_INPUTS`` names (fmus.base).
     ``choices`` (String parameters) are the allowed values, checked at
     initialisation.
     """

@@ -277,8 +277,10 @@ class MonolithicLoop:
     """Scenario components as library objects in a plain loop (no FMI); same results as the master.
 
     Mirrors ``remus_cosim.runner.master.Master`` for a bound scenario: start values,
-    then initial propagation from the outputs held before initialisation
-    (zero), then each component's set-up (its initial outputs), then per step
+    then Initialization Mode as the master drives it (``len(components)``
+    passes of: every component sets up from its inputs so far, i.e. the FMUs'
+    on-demand initial outputs, then the connections propagate), then the
+    set-up of exitInitializationMode (the initial outputs: row 0), then per step
     ``k`` (``t = t0 + k h`` from the counter), Jacobi: every due component
     takes its inputs from the outputs at ``t_k``, then every due component
     steps. Step multiples as in the master; events only on Real inputs.
@@ -362,10 +364,17 @@ class MonolithicLoop:
             self.comps[name].u[self._dst[name]] = self.Y[self._src[name]]
 
     def initialize(self) -> None:
-        # inputs in initialisation mode: the outputs held before set-up (zeros)
-        for n in self.comps:
-            self._gather(n)
-        for n, c in self.comps.items():
+        # Initialization Mode: the master reads every output (an FMU sets up on demand
+        # from the inputs set so far) and propagates, len(comps) times; set-up is a pure
+        # function of parameters and inputs, so setting up every component per pass
+        # gives what the FMUs give
+        for _ in range(len(self.comps)):
+            for n, c in self.comps.items():
+                c.setup(self.t0)
+                self._publish(n)
+            for n in self.comps:
+                self._gather(n)
+        for n, c in self.comps.items():  # exitInitializationMode
             c.setup(self.t0)
             self._publish(n)
         self.data[0] = self.Y[self._rec]

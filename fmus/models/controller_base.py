@@ -5,9 +5,10 @@ controller package with the measurement and reference on the input ports:
 the outputs written are those at time t (computed from the inputs at t) and
 the internal state (weights, integrators) is advanced to t + h. Seen from
 the master, the outputs after doStep(t, h) are the controller's answer to
-the inputs set before it. The initial outputs (after
-fmi2ExitInitializationMode) are the answer to the initial inputs, with the
-state left untouched.
+the inputs set before it. The initial outputs are the answer to the inputs
+set in Initialization Mode (read there or after fmi2ExitInitializationMode),
+with the state left untouched: in every host that propagates the plant's
+initial outputs there, row 0 is the law applied to the initial measurement.
 
 Per-DOF parameter vectors (``Lambda[1..6]`` etc.) are indexed like eta; the
 mode picks which entries are used (paper_steering: 1, 2; paper_diving: 3, 5;
@@ -172,6 +173,9 @@ class ControllerSlave(PortSlave):
         return None if preset is None and np.all(np.isinf(out)) else np.array(out)
 
     INPUTS = ("eta", "eta_dot", "nu", "eta_d", "eta_d_dot", "eta_d_ddot")
+    OUTPUTS = ("tau", "rudder", "stern_plane", "propeller_rpm", "s", "f_hat", "W_norm",
+               "theta_d")
+    INITIAL_INPUTS = dict.fromkeys(OUTPUTS, (*INPUTS, "u_d"))
 
     def measurement(self) -> tuple[Measurement, Reference]:
         # one array for the six input vectors (a per-step path), handed out as views:
@@ -188,9 +192,6 @@ class ControllerSlave(PortSlave):
         meas, ref = self.measurement()
         _, out = self.ctrl.step(self.state, meas, ref, self.start_time, 0.0)
         self.write_outputs(out)
-
-    OUTPUTS = ("tau", "rudder", "stern_plane", "propeller_rpm", "s", "f_hat", "W_norm",
-               "theta_d")
 
     def write_outputs(self, out) -> None:
         self.write_ports(self.OUTPUTS, [

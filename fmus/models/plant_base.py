@@ -72,6 +72,8 @@ class PlantSlave(PortSlave):
     """Base of the plant FMUs. Subclasses implement ``make_plant()`` from ``self.v``."""
 
     DEFAULT_EXPERIMENT = (0.0, 100.0, 0.01)
+    # the initial state is eta0, nu0 (parameters); the speed through the water reads the current
+    INITIAL_INPUTS = {"speed": ("current_ned",)}
 
     def make_plant(self):
         raise NotImplementedError

@@ -41,6 +41,7 @@ OUTPUTS = ("eta_d", "eta_d_dot", "eta_d_ddot", "u_d")
 class Reference(PortSlave):
     MODEL_DESCRIPTION = ("Reference generator: circle, constant, step, helix, waypoints and "
                          "line-of-sight guidance, with analytic first and second derivatives")
+    INITIAL_INPUTS = dict.fromkeys(OUTPUTS, ("eta",))  # line-of-sight guidance reads eta
     DOC_EQUATIONS = """
 <ul>
 <li>circle (paper Sec. 5.1): <code>x_d = c_x + R cos(omega t + phase)</code>,

@@ -7,9 +7,10 @@ exit (pythonfmu issue #228), and such a crash must not take pytest with it
 or hide behind a good exit status.
 
 Results are ``{"comp.var": array}`` indexed by step number ``k`` (time
-``t0 + k h``), ``k = 0..n``; libcosimpy cannot return step 0 (see
-docs/interop.md), so its row 0 is NaN, and it samples a component with a step
-multiple m at its own steps only (m, 2m, ...): NaN in between.
+``t0 + k h``), ``k = 0..n``. libcosim samples a component with a step
+multiple m at its own steps only (0, m, 2m, ...): NaN in between. Its step 0
+(the values after initialisation) is read from libcosimc directly, because
+libcosimpy's wrapper drops it (``_libcosim_samples``, docs/interop.md).
 
 Used as a script by the tests: ``python interop_hosts.py HOST SYSTEM N OUT.npz VAR...``
 with HOST one of ``libcosim-osp``, ``libcosim-ssp``, ``ecospy``, ``reference``.
@@ -35,6 +36,30 @@ TIMEOUT = 240  # s, per host run
 # the hosts (run inside the child process)
 
 
+def _libcosim_samples(obs, idx: int, ref: int, n: int):
+    """Real samples of steps 0..n from libcosim's time-series observer.
+
+    libcosimpy's ``time_series_real_samples`` trims its arrays by counting the
+    zeros among the step numbers, so it drops step 0 (and, from step 0, the
+    last sample too). This calls the same libcosimc function and keeps the
+    number of samples the function returns.
+    """
+    from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_uint32
+
+    from libcosimpy._internal import libcosimc, wrap_function
+    from libcosimpy.CosimObserver import CosimObserver
+
+    m = n + 1
+    get = wrap_function(lib=libcosimc(), funcname="cosim_observer_slave_get_real_samples",
+                        argtypes=[POINTER(CosimObserver), c_int, c_uint32, c_int64, c_size_t,
+                                  c_double * m, c_int64 * m, c_int64 * m], restype=c_int64)
+    values, steps, times = (c_double * m)(), (c_int64 * m)(), (c_int64 * m)()
+    count = get(obs.ptr(), idx, ref, 0, m, values, steps, times)
+    if count < 0:
+        raise RuntimeError(f"libcosim: no samples for slave {idx}, reference {ref}")
+    return times[:count], steps[:count], values[:count]
+
+
 def _libcosim(path: str, n: int, names: list[str], osp: bool) -> dict[str, np.ndarray]:
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
@@ -58,14 +83,12 @@ def _libcosim(path: str, n: int, names: list[str], osp: bool) -> dict[str, np.nd
     if not ex.step(n):
         raise RuntimeError(f"libcosim failed: {ex.status()}")
     out = {"_t_ns": np.full(n + 1, -1, dtype=np.int64)}
-    out["_t_ns"][0] = 0
     for name in names:
-        # from_step=1: libcosimpy drops a sample per step number 0 it sees
-        t, steps, v = obs.time_series_real_samples(*refs[name], from_step=1, sample_count=n)
+        t, steps, v = _libcosim_samples(obs, *refs[name], n)
         steps = np.asarray(steps, dtype=np.int64)
-        # a component with a step multiple m is sampled at its own steps m, 2m, ...
-        if len(steps) == 0 or steps[-1] != n or np.any(np.diff(steps) <= 0) or steps[0] < 1:
-            raise RuntimeError(f"libcosim {name}: steps {steps[:3]}..{steps[-3:]}, not up to {n}")
+        # a component with a step multiple m is sampled at its own steps 0, m, 2m, ...
+        if len(steps) == 0 or steps[0] != 0 or steps[-1] != n or np.any(np.diff(steps) <= 0):
+            raise RuntimeError(f"libcosim {name}: steps {steps[:3]}..{steps[-3:]}, not 0..{n}")
         arr = np.full(n + 1, np.nan)
         arr[steps] = v
         out[name] = arr

@@ -103,10 +103,9 @@ def test_toy_loop_same_in_every_python_host(toy_runs, host, toy_scenario):
     ref, got = toy_runs["reference"], toy_runs[host]
     assert got["_status"] == 0, got["_stderr"]
     n = toy_scenario.simulation.n_steps
-    first = 1 if host.startswith("libcosim") else 0  # libcosimpy cannot give step 0
-    for name in toy_runs["names"]:
+    for name in toy_runs["names"]:  # steps 0..n (libcosim's step 0 read from libcosimc)
         assert got[name].shape == (n + 1,), name
-        assert _max_diff(got[name][first:], ref[name][first:]) <= TOL, name
+        assert _max_diff(got[name], ref[name]) <= TOL, name
 
 
 def test_toy_loop_time_grids(toy_runs, toy_scenario):
@@ -165,8 +164,8 @@ def test_step_multiples_same_in_libcosim(toy_fmu_dir, tmp_path):
         assert got["_status"] == 0, got["_stderr"]
         for name in names:
             sampled = np.flatnonzero(np.isfinite(got[name]))
-            # libcosim samples the controller at its own steps 4, 8, ..., the plant at all
-            want = np.arange(4, n + 1, 4) if name.startswith("ctrl.") else np.arange(1, n + 1)
+            # libcosim samples the controller at its own steps 0, 4, 8, ..., the plant at all
+            want = np.arange(0, n + 1, 4) if name.startswith("ctrl.") else np.arange(0, n + 1)
             assert np.array_equal(sampled, want), name
             assert _max_diff(got[name][sampled], ours[name][sampled]) <= TOL, name
         # the held controller output really is held in our master between its steps

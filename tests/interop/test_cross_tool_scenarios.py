@@ -87,13 +87,12 @@ def test_same_trajectories_as_our_master(runs, host, request):
     # judged by the file the host wrote (its exit status: the next test)
     ref, got = runs["master"], runs[host]
     n = runs["scenario"].simulation.n_steps
-    first = 1 if host.startswith("libcosim") else 0  # libcosimpy cannot give step 0
     compared = 0
-    for name in runs["names"]:
+    for name in runs["names"]:  # steps 0..n (libcosim's step 0 read from libcosimc)
         if name not in ref:  # not recorded by the scenario's [outputs]
             continue
         assert got[name].shape == (n + 1,), name
-        err = float(np.max(np.abs(got[name][first:] - ref[name][first:])))
+        err = float(np.max(np.abs(got[name] - ref[name])))
         assert err <= TOL * _scale(ref[name]), (name, err)
         compared += 1
     assert compared >= 10

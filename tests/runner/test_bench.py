@@ -68,13 +68,15 @@ def test_monolithic_loop_equals_master_bit_for_bit(fmu_dir, fmus, name, stop):
     assert np.any(a.column("controller.tau[1]") != 0.0)
 
 
-def test_monolithic_loop_sees_the_controller_one_step_late(fmu_dir, fmus):
-    # row 0 of tau is the answer to the inputs held in initialisation mode (zero), as in the
-    # master; the plant's first step runs with it, the first real command arrives at t = h
+def test_monolithic_loop_answers_the_initial_measurement_at_row_0(fmu_dir, fmus):
+    # row 0 of tau is the law on the plant's initial state (x = 1 m, the reference at
+    # 11 m: 1996 N), propagated in Initialization Mode as by the master (issue 12);
+    # before, it was the answer to zero inputs (0 N)
     sc = load("paper_steering", fmu_dir, 0.05)
     a = MonolithicLoop(sc, fmus).run()
+    b = _master(sc, fmus)
     tau = a.column("controller.tau[1]")
-    assert tau[0] == 0.0 and tau[1] != 0.0
+    assert tau[0] == b.column("controller.tau[1]")[0] == pytest.approx(1996.0)
 
 
 def test_a_different_trajectory_is_seen_as_different(fmu_dir, fmus):
