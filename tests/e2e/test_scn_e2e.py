@@ -145,14 +145,15 @@ def test_failing_fmu_leaves_partial_results_and_names_itself(fmu_dir, tmp_path, 
                    "--set", "plant.divergence_limit=0.62", "--set", "simulation.stop=2.0"])
     err = capsys.readouterr().err
     assert status == 1
-    # the plant refuses the step that takes heave speed |w| past the limit
-    assert "plant: fmi2DoStep failed at t = 0.58 s (step 58)" in err
-    assert "[DISCARD] plant t=0.58 s:" in err and "divergence_limit" in err
-    assert "partial results (59 rows, up to t = 0.58 s)" in err
+    # the plant refuses the step that takes heave speed |w| past the limit (step 59 since
+    # the controller's first command answers the initial state, issue 12; step 58 before)
+    assert "plant: fmi2DoStep failed at t = 0.59 s (step 59)" in err
+    assert "[DISCARD] plant t=0.59 s:" in err and "divergence_limit" in err
+    assert "partial results (60 rows, up to t = 0.59 s)" in err
     cols, data = read_csv(tmp_path / "results.csv")
-    assert data.shape[0] == 59 and data[-1, 0] == pytest.approx(0.58)
+    assert data.shape[0] == 60 and data[-1, 0] == pytest.approx(0.59)
     meta = json.loads((tmp_path / "run.json").read_text())
-    assert meta["status"] == "failed" and meta["steps_done"] == 58
+    assert meta["status"] == "failed" and meta["steps_done"] == 59
 
 
 def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
@@ -289,7 +290,8 @@ def test_report_compares_the_two_plants_under_one_controller(run, tmp_path):
 def test_circle_with_the_fmu_line_alone_turns_at_fossens_turning_limit(run):
     # The one-line swap runs, but the paper's 10 m circle is tighter than Fossen's
     # vehicle can turn: with the rudder at the controller's 13.6 deg limit it circles
-    # at its turning radius (21 m measured open loop, docs/fossen.md), outside the
+    # at its turning radius (22.4 m open loop at 1.48 m/s with Fossen's cross-flow
+    # station sum, docs/fossen.md; 21.1 m with the exact integral), outside the
     # circle. This is why remus6dof_circle_fossen also changes the circle.
     out = run("remus6dof_circle", "--set", "plant.fmu=RemusFossenPlant")
     t, x = column(out, "plant.eta[1]")
@@ -303,7 +305,7 @@ def test_circle_with_the_fmu_line_alone_turns_at_fossens_turning_limit(run):
     saturated = np.mean(np.abs(rudder[late]) >= 0.2374 - 1e-6)
     print(f"remus6dof_circle with RemusFossenPlant: turning radius {np.mean(radius):.2f} m, "
           f"rudder at its limit {saturated:.0%} of the time after 100 s")
-    assert np.mean(radius) == pytest.approx(21.0, abs=0.5)
+    assert np.mean(radius) == pytest.approx(22.4, abs=0.3)
     assert saturated > 0.9
     assert np.min(np.hypot(x[late] - 1.0, y[late])) > 10.0  # never reaches the circle
     # the base's reference result is Prestero's vehicle: not compared after the swap
