@@ -78,6 +78,8 @@ OUTPUTS = ("eta", "nu", "eta_dot")
 
 
 class NavigationSensors(PortSlave):
+    # Initialization Mode: the measurement starts aligned with the truth it is given
+    INITIAL_INPUTS = dict.fromkeys(OUTPUTS, TRUTH)
     MODEL_DESCRIPTION = ("Navigation sensors between plant and controller: depth sensor, "
                          "AHRS, heading, rate gyros, DVL, dead reckoning and optional position "
                          "fixes, each with noise, bias random walk, sample and hold, latency "
