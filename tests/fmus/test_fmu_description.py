@@ -150,7 +150,8 @@ def test_choices_are_integers_with_their_items_declared(fmu_paths, model):
     expected = {"RemusPlant": {"dynamics", "parameter_set"}, "RemusFossenPlant": set(),
                 "OceanCurrent": {"current_model", "interpolation"}, "Reference": {"trajectory"},
                 "RbfSmcController": {"mode", "rbf_input", "robust", "leakage"},
-                "PidController": {"mode"}, "ComputedTorqueController": {"mode", "parameter_set"}}
+                "PidController": {"mode"}, "ComputedTorqueController": {"mode", "parameter_set"},
+                "NavigationSensors": set()}
     assert {p.name for p in choices} == expected[model]
 
 

@@ -108,7 +108,8 @@ def test_controller_output_at_t0_is_the_law_on_the_initial_measurement(first_row
                     eta_d_dot=_vec(row, "reference", "eta_d_dot"),
                     eta_d_ddot=_vec(row, "reference", "eta_d_ddot"), u_d=row["reference.u_d"])
     # ... and the controller's first output is the library's law applied to it
-    ctrl = preset(sc.binding.starts["controller"]["mode"])
+    mode_var = sc.binding.interfaces["controller"].variables["mode"]
+    ctrl = preset(mode_var.item_name(sc.binding.starts["controller"]["mode"]))
     _, out = ctrl.step(ctrl.initial_state(), meas, ref, sc.simulation.start, 0.0)
     got = _vec(row, "controller", "tau")
     assert np.any(out.tau != 0.0)
