@@ -185,9 +185,10 @@ def heatmap_figures(plan, runs, fig_dir: Path) -> list[Path]:
             ax.set_ylabel(fy.name)
             for i in range(len(ys)):
                 for j in range(len(xs)):
-                    if np.isfinite(grid[i, j]):
+                    if np.isfinite(grid[i, j]):  # dark text on the light (low) cells
+                        light = im.norm(grid[i, j]) < 0.5
                         ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center",
-                                fontsize=7, color="w")
+                                fontsize=7, color="k" if light else "w")
             fig.colorbar(im, ax=ax, label=m)
             ax.set_title(f"{m} ({label})")
             out.append(_save(fig, fig_dir / f"heatmap_{_safe(label)}_{_safe(m)}.png"))
