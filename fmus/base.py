@@ -147,35 +147,59 @@ def _reader(names: list[str]):
 
 
 # ---------------------------------------------------------------- the slave
-# pythonfmu 0.7.0's runtime turns any Python exception into fmi2Fatal and,
-# on the way (handle_py_exception -> cleanPyObject in PySlaveInstance.cpp),
-# releases its references to the class, the instance and the log queue
-# without forgetting them; fmi2FreeInstance releases them again. Measured
-# here: a few failed instances later the process dies with a corrupted heap.
-# So no slave method lets an exception out: errors are logged with their
-# fmi2Status and reported through the return value where FMI has one
-# (doStep: False = fmi2Discard). Where it has none (the initialisation
-# calls), the instance remembers the failure, logs it at fmi2Error and
-# discards every later doStep with the same message. Where an exception
-# cannot be avoided (a bad call by the importer, a bug), one extra reference
-# to each object is parked (_park_references). That narrows the damage but is
-# not a cure: measured, six fatal initialisations each followed by
-# fmi2FreeInstance still crashed the process with it; not raising did not.
-_PARKED: list = []
+# pythonfmu 0.7.0's runtime turns any Python exception into fmi2Fatal and, on
+# the way (handle_py_exception in PySlaveInstance.cpp), calls cleanPyObject:
+# it flushes the log queue through the importer's logger while the exception
+# is still set, then releases its references to the class, the instance and
+# the log queue without forgetting them; fmi2FreeInstance releases them a
+# second time. The freed objects are still referenced elsewhere (by other
+# instances, by the module), so the process dies later, in the garbage
+# collector (measured: a segfault within a few invalid calls on two FMUs).
+# The cure is on this side: no method the runtime calls lets an exception out
+# (_never_raises). Every problem is logged at fmi2Error (or fmi2Discard for a
+# refused step) with the call, the variable and the value, and the call has
+# no effect. The runtime then answers fmi2OK for everything but doStep (it can
+# only map an exception to a status, docs/fmus.md).
+_PHASE_AFTER = {"instantiated": "fmi2Instantiate", "initialization": "fmi2EnterInitializationMode",
+                "initialized": "fmi2ExitInitializationMode", "terminated": "fmi2Terminate"}
+_PLACEHOLDER = {"Real": math.nan, "Integer": 0, "Boolean": False, "String": ""}
+_CONVERT_IN = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
-def _guarded(name: str):
-    """Wrap Fmi2Slave method ``name`` so an exception leaving it parks the references."""
+def _never_raises(call: str, fallback):
+    """Wrap a method the runtime calls: an exception is logged, ``fallback(*args)`` returned."""
 
-    def method(self, *args, **kwargs):
-        try:
-            return getattr(Fmi2Slave, name)(self, *args, **kwargs)
-        except BaseException:
-            self._park_references()
-            raise
+    def wrap(fn):
+        def method(self, *args):
+            try:
+                return fn(self, *args)
+            except BaseException as exc:  # noqa: BLE001 - nothing may reach the C++ runtime
+                try:
+                    self._fail(f"{call}: unexpected {exc!r}; the call had no effect")
+                    return fallback(*args)
+                except BaseException:  # noqa: BLE001
+                    return None
+        method.__name__ = fn.__name__
+        method.__doc__ = fn.__doc__
+        return method
 
-    method.__name__ = name
-    return method
+    return wrap
+
+
+def _nothing(*_args):
+    return None
+
+
+def _refuse_step(*_args):
+    return False
+
+
+def _placeholders(ftype: str):
+    return lambda vrs, *_: [_PLACEHOLDER[ftype]] * len(vrs)
+
+
+def _invalid_state(*_args):
+    return {"__invalid__": "the FMU state could not be saved"}
 
 
 class PortSlave(Fmi2Slave):
@@ -214,6 +238,8 @@ class PortSlave(Fmi2Slave):
         self._real_readers: dict[tuple, Any] = {}  # value references -> reader (get_real)
         self._real_writers: dict[tuple, tuple[str, ...]] = {}  # -> names (set_real)
         self.initialized = False
+        # FMI 2.0 phase: instantiated, initialization, initialized, terminated
+        self.phase = "instantiated"
         self.failed: str | None = None  # why initialisation failed
         self.start_time = 0.0
 
@@ -325,57 +351,127 @@ class PortSlave(Fmi2Slave):
                 problems.append(f"parameter {p.name} = {x!r} is not one of {list(p.choices)}")
         return problems
 
+    @_never_raises("fmi2SetupExperiment", _nothing)
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
-        self.start_time = grid_time(float(start_time))  # cannot raise
+        if self._wrong_phase("fmi2SetupExperiment", "instantiated"):
+            return
+        if not math.isfinite(start_time):
+            self._fail(f"fmi2SetupExperiment: startTime = {start_time!r} is not finite; "
+                       "the start time stays 0")
+            return
+        self.start_time = grid_time(float(start_time))
 
-    def _park_references(self) -> None:
-        _PARKED.extend((type(self), self, self.log_queue))
+    # ------------------------------------------------------------ error paths
+    def _wrong_phase(self, call: str, *allowed: str) -> bool:
+        """True (after logging at fmi2Error) if ``call`` is not allowed in the current phase."""
+        if self.phase in allowed:
+            return False
+        self._fail(f"{call} is not allowed after {_PHASE_AFTER[self.phase]}; the call had "
+                   "no effect")
+        return True
 
-    for _name in ("enter_initialization_mode", "terminate", "get_integer",
-                  "get_boolean", "get_string", "set_integer", "set_boolean",
-                  "set_string"):
-        locals()[_name] = _guarded(_name)
-    del _name
+    def _names(self, call: str, vrs, ftype: str, setting: bool) -> list[str] | None:
+        """Port names of ``vrs``; None (after logging what is wrong) for an unknown value
+        reference, a variable of another type, or an output given a value."""
+        ports = self.PORTS
+        names = []
+        for vr in vrs:
+            if not 0 <= vr < len(ports):
+                self._fail(f"{call}: unknown value reference {vr} ({self.modelName} has "
+                           f"0..{len(ports) - 1}); the call had no effect")
+                return None
+            p = ports[vr]
+            if p.type != ftype:
+                self._fail(f"{call}: {p.name} (value reference {vr}) is of type {p.type}, "
+                           f"not {ftype}; the call had no effect")
+                return None
+            if setting and p.causality == "output":
+                self._fail(f"{call}: {p.name} (value reference {vr}) is an output; only "
+                           "parameters and inputs can be set; the call had no effect")
+                return None
+            names.append(p.name)
+        return names
+
+    def _get(self, call: str, vrs, ftype: str) -> list:
+        names = self._names(call, vrs, ftype, setting=False)
+        if names is None:
+            return [_PLACEHOLDER[ftype]] * len(vrs)
+        return [self.v[n] for n in names]
+
+    def _set(self, call: str, vrs, values, ftype: str) -> None:
+        if self._wrong_phase(call, "instantiated", "initialization", "initialized"):
+            return
+        names = self._names(call, vrs, ftype, setting=True)
+        if names is None:
+            return
+        conv = _CONVERT_IN[ftype]
+        self.v.update(zip(names, [conv(x) for x in values], strict=True))
+
+    @_never_raises("fmi2GetInteger", _placeholders("Integer"))
+    def get_integer(self, vrs):
+        return self._get("fmi2GetInteger", vrs, "Integer")
+
+    @_never_raises("fmi2GetBoolean", _placeholders("Boolean"))
+    def get_boolean(self, vrs):
+        return self._get("fmi2GetBoolean", vrs, "Boolean")
+
+    @_never_raises("fmi2GetString", _placeholders("String"))
+    def get_string(self, vrs):
+        return self._get("fmi2GetString", vrs, "String")
+
+    @_never_raises("fmi2SetInteger", _nothing)
+    def set_integer(self, vrs, values):
+        self._set("fmi2SetInteger", vrs, values, "Integer")
+
+    @_never_raises("fmi2SetBoolean", _nothing)
+    def set_boolean(self, vrs, values):
+        self._set("fmi2SetBoolean", vrs, values, "Boolean")
+
+    @_never_raises("fmi2SetString", _nothing)
+    def set_string(self, vrs, values):
+        self._set("fmi2SetString", vrs, values, "String")
 
     # get_real / set_real run once per component per step: pythonfmu's versions
     # make one isinstance check and one closure call per value (~35 us per step
     # here, docs/speed.md). These map the value references to names once per
     # distinct request (an importer asks for the same list every step) and then
-    # read or write the names in one call. A value reference that is not a Real
-    # (or not settable) is never cached and goes to pythonfmu's code, which
-    # raises its own error, so the errors stay the same.
+    # read or write the names in one call. A request with a bad value reference
+    # is never cached: it goes to the checked path, which logs what is wrong.
+    @_never_raises("fmi2GetReal", _placeholders("Real"))
     def get_real(self, vrs):
-        try:
-            key = tuple(vrs)
-            read = self._real_readers.get(key)
-            if read is None:
-                names = self._real_vr
-                if not all(vr in names for vr in key):
-                    return Fmi2Slave.get_real(self, vrs)
-                read = self._real_readers[key] = _reader([names[vr] for vr in key])
-            return read(self.v)
-        except BaseException:
-            self._park_references()
-            raise
+        key = tuple(vrs)
+        read = self._real_readers.get(key)
+        if read is None:
+            names = self._real_vr
+            if not all(vr in names for vr in key):
+                return self._get("fmi2GetReal", vrs, "Real")
+            read = self._real_readers[key] = _reader([names[vr] for vr in key])
+        return read(self.v)
 
+    @_never_raises("fmi2SetReal", _nothing)
     def set_real(self, vrs, values):
-        try:
-            key = tuple(vrs)
-            names = self._real_writers.get(key)
-            if names is None:
-                settable = self._real_settable_vr
-                if not all(vr in settable for vr in key):
-                    return Fmi2Slave.set_real(self, vrs, values)
-                names = self._real_writers[key] = tuple(settable[vr] for vr in key)
-            # pythonfmu hands over Python floats; other callers may not
-            self.v.update(zip(names, map(float, values), strict=False))  # as pythonfmu
-        except BaseException:
-            self._park_references()
-            raise
+        key = tuple(vrs)
+        names = self._real_writers.get(key)
+        if names is None or self.phase == "terminated":
+            settable = self._real_settable_vr
+            if self.phase == "terminated" or not all(vr in settable for vr in key):
+                return self._set("fmi2SetReal", vrs, values, "Real")
+            names = self._real_writers[key] = tuple(settable[vr] for vr in key)
+        # pythonfmu hands over Python floats; other callers may not
+        self.v.update(zip(names, map(float, values), strict=False))  # as pythonfmu
 
+    @_never_raises("fmi2EnterInitializationMode", _nothing)
+    def enter_initialization_mode(self) -> None:
+        if not self._wrong_phase("fmi2EnterInitializationMode", "instantiated"):
+            self.phase = "initialization"
+
+    @_never_raises("fmi2ExitInitializationMode", _nothing)
     def exit_initialization_mode(self) -> None:
         """Check the parameters and set up; on failure log at fmi2Error, never raise."""
+        if self._wrong_phase("fmi2ExitInitializationMode", "initialization"):
+            return
+        self.phase = "initialized"
         try:
             problems = self.check_parameters()
             if not problems:
@@ -396,11 +492,21 @@ class PortSlave(Fmi2Slave):
             return
         self.initialized = True
 
+    @_never_raises("fmi2Terminate", _nothing)
+    def terminate(self) -> None:
+        self.phase = "terminated"
+
+    @_never_raises("fmi2DoStep", _refuse_step)
     def do_step(self, current_time: float, step_size: float) -> bool:
         """One step; False (fmi2Discard) with a logged message on any problem."""
-        if not self.initialized:
-            why = self.failed or "fmi2ExitInitializationMode was not called"
+        if not self.initialized or self.phase == "terminated":
+            why = ("the instance is terminated" if self.phase == "terminated" else
+                   self.failed or "fmi2ExitInitializationMode was not called")
             self._fail(f"step at t = {current_time!r} refused: {why}", Fmi2Status.discard)
+            return False
+        if not (step_size > 0 and math.isfinite(step_size) and math.isfinite(current_time)):
+            self._fail(f"step at t = {current_time!r} refused: the step size {step_size!r} "
+                       "must be positive and finite", Fmi2Status.discard)
             return False
         v = self.v
         # one sum first: finite only if every input is; a non-finite sum (NaN, inf,
@@ -424,37 +530,73 @@ class PortSlave(Fmi2Slave):
         return True
 
     # ------------------------------------------------------------ FMU state
+    # A state the host cannot have meant (garbage bytes, another FMU's state,
+    # one saved when the internal state could not be encoded) is carried as
+    # {"__invalid__": why}: fmi2SetFMUstate then logs why and changes nothing.
+    @_never_raises("fmi2GetFMUstate", _invalid_state)
     def _get_fmu_state(self) -> dict[str, Any]:
-        try:
-            return {"v": dict(self.v), "initialized": self.initialized,
-                    "internal": encode(self.internal_state())}
-        except BaseException:
-            self._park_references()
-            raise
+        return {"v": dict(self.v), "initialized": self.initialized, "phase": self.phase,
+                "failed": self.failed, "internal": encode(self.internal_state())}
 
+    @_never_raises("fmi2SetFMUstate", _nothing)
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        why = self._state_problem(state)
+        if why:
+            self._fail(f"fmi2SetFMUstate: {why}; the state is unchanged")
+            return
+        saved = self._get_fmu_state()
         try:
             self._restore(state)
-        except BaseException as exc:
-            self._fail(f"cannot restore the FMU state: {exc!r}")
-            self._park_references()
-            raise
+        except Exception as exc:
+            self._restore(saved)
+            self._fail(f"fmi2SetFMUstate: cannot restore the FMU state: {exc!r}; the state "
+                       "is unchanged")
+
+    def _state_problem(self, state: Any) -> str | None:
+        """Why ``state`` is not a state of this FMU (None if it is one)."""
+        if not isinstance(state, dict):
+            return f"not an FMU state of {self.modelName} ({type(state).__name__})"
+        if "__invalid__" in state:
+            return str(state["__invalid__"])
+        v = state.get("v")
+        if not isinstance(v, dict) or set(v) != set(self.v):
+            return f"not an FMU state of {self.modelName} (its variables differ)"
+        if not isinstance(state.get("initialized"), bool) or "internal" not in state:
+            return f"not an FMU state of {self.modelName} (fields missing)"
+        wrong = [n for n, p in self._by_name.items()
+                 if type(v[n]) is not _CONVERT[p.type] and not (p.type == "Real"
+                                                              and type(v[n]) is int)]
+        if wrong:
+            return f"not an FMU state of {self.modelName} ({wrong[0]} = {v[wrong[0]]!r})"
+        return None
 
     def _restore(self, state: dict[str, Any]) -> None:
-        self.v = dict(state["v"])
+        self.v = {n: _CONVERT[self._by_name[n].type](x) for n, x in state["v"].items()}
         self.initialized = state["initialized"]
+        self.phase = state.get("phase", "initialized" if self.initialized else "instantiated")
+        self.failed = state.get("failed")
         if self.initialized:
             self.restore_internal_state(decode_like(self.internal_state(), state["internal"]))
 
-    # pythonfmu's default (JSON of the dict above) is kept for serialisation:
-    # the dict is JSON-safe by construction (encode).
+    # Serialisation is JSON of the dict above (JSON-safe by construction, encode).
+    # Both run on the class, without an instance to log through: a failure gives
+    # an invalid state, reported when it is set (fmi2SetFMUstate).
     @staticmethod
     def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        return json.dumps(state).encode("utf-8")
+        try:
+            return json.dumps(state).encode("utf-8")
+        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C++ runtime
+            return json.dumps({"__invalid__": f"the FMU state could not be serialised: "
+                                              f"{exc!r}"}).encode("utf-8")
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
-        return json.loads(data.decode("utf-8"))
+        try:
+            state = json.loads(bytes(data).decode("utf-8"))
+        except BaseException as exc:  # noqa: BLE001
+            return {"__invalid__": f"the bytes are not a serialised FMU state ({exc!r})"}
+        return state if isinstance(state, dict) else {
+            "__invalid__": f"the bytes are not a serialised FMU state ({type(state).__name__})"}
 
     # ------------------------------------------------------------ modelDescription
     def to_xml(self, model_options: dict[str, Any] | None = None) -> Element:
