@@ -255,7 +255,13 @@ def plot_result_dir(folder: str | Path) -> list[Path]:
 
 
 def cli_plot(args) -> int:
+    from remus_cosim.runner.results_io import unfinished_message
+
     folder = Path(args.result_dir)
+    unfinished = unfinished_message(folder)
+    if unfinished:
+        print(unfinished, file=__import__("sys").stderr)
+        return 2
     missing = [n for n in ("results.csv", "run.json") if not (folder / n).exists()]
     if missing:
         print(f"{folder}: not a result folder (missing {', '.join(missing)}); "

@@ -102,6 +102,12 @@ def cli_report(args) -> int:
             print(f"{d}: not a result folder (no run.json); make one with "
                   "`remus-cosim run SCENARIO --out DIR`", file=sys.stderr)
         return 2
+    from remus_cosim.runner.results_io import unfinished_message
+
+    for d in dirs:
+        unfinished = unfinished_message(d)
+        if unfinished:  # reported, and shown with its status in the page
+            print(f"warning: {unfinished}", file=sys.stderr)
     Path(args.out).write_text(build_report(dirs), encoding="utf-8")
     print(f"{args.out}: {len(dirs)} run{'s' if len(dirs) != 1 else ''}")
     return 0

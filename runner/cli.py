@@ -41,6 +41,8 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
                        help="override a parameter or start value (repeatable)")
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--force", action="store_true",
+                       help="replace the run already in --out (its files are deleted first)")
     elif name == "validate":
         p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
         p.add_argument("--fmu-dir", default="build/fmus")
@@ -89,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         from remus_cosim.runner.run import resolve_scenario
 
         args.scenario = resolve_scenario(args.scenario)
+    args.whole_process = argv is None  # the real command line, not a call from Python
     module_name, func_name, _ = SUBCOMMANDS[args.command]
     func = getattr(importlib.import_module(module_name), func_name)
     try:

@@ -325,6 +325,7 @@ class Result:
     wall_time: float
     message: str = ""
     log: list[str] = field(default_factory=list)
+    rows_written: int | None = None  # rows in results.csv, when written (run_scenario)
 
     @property
     def values(self) -> np.ndarray:
@@ -345,11 +346,13 @@ class Result:
 
 
 def read_csv(path: str | Path) -> tuple[list[str], np.ndarray]:
-    """Read a results CSV: (column names without ``time``, array with time first)."""
-    with open(path, encoding="utf-8") as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return header[1:], data
+    """Read a results CSV: (column names without ``time``, array with time first).
+
+    Also reads the ``results.csv.part`` of a killed run (a cut last row is dropped).
+    """
+    from .results_io import read_rows
+
+    return read_rows(path)
 
 
 # --------------------------------------------------------------------------
@@ -408,7 +411,8 @@ class Master:
         self.log_stream = log_stream if log_stream is not None else sys.stderr
         self.log: list[str] = []
         self.k = 0  # current step (the logger reads it for the time stamp)
-        self._interrupted = False
+        self._interrupted = False  # checked once per step
+        self._stop: tuple[str, str] | None = None  # (status, message) of a requested stop
 
         # the signal vector Y: every Real output that is connected or recorded
         used: dict[str, list[str]] = {n: [] for n in self.slaves}
@@ -463,6 +467,17 @@ class Master:
     def value(self, comp: str, var: str) -> float:
         """The current value of a connected or recorded output."""
         return float(self.Y[self._y_index[(comp, var)]])
+
+    def recorded(self, start: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(times, values) of the rows recorded from row ``start`` on (views, no copy)."""
+        return self._time[start:self._row], self._data[start:self._row]
+
+    def request_stop(self, status: str, message: str) -> None:
+        """Stop at the next step boundary; the run ends with ``status`` ("interrupted" or
+        "failed") and ``message`` (a signal handler, a results writer that hit a full disk)."""
+        if self._stop is None:
+            self._stop = (status, message)
+        self._interrupted = True
 
     def _logger(self, comp: str, status: int, category: str, message: str) -> None:
         label = _LOG_LABELS[status] if 0 <= status < 6 else str(status)
@@ -521,7 +536,25 @@ class Master:
         for s in self.slaves.values():
             self._call(s, "fmi2ExitInitializationMode", s.exit_initialization_mode)
         self._read_all()
+        self._check_initial_outputs()
         self._record()
+
+    def _check_initial_outputs(self) -> None:
+        """Every output finite after initialisation; else name the FMU that produced it.
+
+        Components are checked in the scenario's order, outputs in their port
+        order, so the first non-finite value named is the one that came first
+        (an FMU that failed to initialise sets all its outputs to NaN; the
+        components it feeds are only read here, not stepped).
+        """
+        for (comp, var), i in self._y_index.items():
+            if not math.isfinite(self.Y[i]):
+                bad = [f"{c}.{v}" for (c, v), j in self._y_index.items()
+                       if c == comp and not math.isfinite(self.Y[j])]
+                more = f" (and {len(bad) - 1} more of {comp})" if len(bad) > 1 else ""
+                raise CosimError(comp, "fmi2ExitInitializationMode", self.t0, 0,
+                                 f"{comp}.{var} = {self.Y[i]} after initialisation{more}; "
+                                 f"see {comp}'s log above")
 
     def _loop(self) -> None:
         Y, U, src, h, t0 = self.Y, self.U, self._src, self.h, self.t0
@@ -606,23 +639,25 @@ class Master:
                          f"{comp}.{var} = {self.Y[self._y_index[bad[0]]]} after the step "
                          f"to t = {t + self.h:.10g} s{more}")
 
-    def run(self) -> Result:
+    def run(self, catch_signals: bool = True) -> Result:
         """Run to the end; never raises for a failing FMU or Ctrl-C.
 
         The returned :class:`Result` says ``completed``, ``failed`` or
         ``interrupted``, holds every row recorded so far and where it stopped.
+        ``catch_signals=False``: the caller handles signals (``results_io.SignalGuard``)
+        and stops the run through :meth:`request_stop`.
         """
         wall0 = _time.perf_counter()
         status, message = "completed", ""
-        restore = self._catch_ctrl_c()
+        restore = self._catch_ctrl_c() if catch_signals else (lambda: None)
         try:
             for o in self.observers:
                 o.started(self)
             self.initialize()
             self._loop()
         except KeyboardInterrupt:
-            status = "interrupted"
-            message = f"interrupted (Ctrl-C) at t = {self.time:.10g} s (step {self.k})"
+            status, why = self._stop or ("interrupted", "interrupted (Ctrl-C)")
+            message = f"{why} at t = {self.time:.10g} s (step {self.k})"
         except CosimError as e:
             status, message = "failed", str(e)
         finally:
@@ -657,7 +692,7 @@ class Master:
             if self._interrupted:
                 signal.signal(signal.SIGINT, previous)
                 raise KeyboardInterrupt
-            self._interrupted = True
+            self.request_stop("interrupted", "interrupted (Ctrl-C)")
 
         signal.signal(signal.SIGINT, handler)
         return lambda: signal.signal(signal.SIGINT, previous)

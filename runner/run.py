@@ -9,9 +9,9 @@ time, how the run ended), ``metrics.json`` and the PNG figures.
 from __future__ import annotations
 
 import json
-import math
 import platform
 import sys
+from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,17 @@ from remus_cosim.scenarios.schema import (
     load_scenario,
     read_interface,
     resolve_fmu,
+)
+
+from .results_io import (
+    CsvStream,
+    OutDirError,
+    RunRecord,
+    SignalGuard,
+    StreamRows,
+    claim_out_dir,
+    rows_per_block,
+    write_json_atomic,
 )
 
 EXIT_USER_ERROR = 2
@@ -46,9 +57,11 @@ def _versions() -> dict[str, str]:
 
 
 def run_metadata(scenario: Scenario, result, extra: dict | None = None) -> dict[str, Any]:
-    """The content of run.json."""
+    """The content of run.json (``result=None``: before the run, nothing reached yet)."""
     b = scenario.binding
     sim = scenario.simulation
+    if result is None:
+        result = _NotStarted()
     return {
         "scenario": str(scenario.source) if scenario.source else None,
         "scenario_name": scenario.name,
@@ -64,10 +77,10 @@ def run_metadata(scenario: Scenario, result, extra: dict | None = None) -> dict[
         "message": result.message,
         "steps_done": result.steps_done,
         "t_end": result.t_end,
-        "rows": result.n_rows,
+        "rows": result.rows_written if result.rows_written is not None else result.n_rows,
         "wall_time_s": result.wall_time,
         "real_time_factor": ((result.t_end - sim.start) / result.wall_time
-                             if result.wall_time > 0 else None),
+                             if result.wall_time > 0 and result.t_end is not None else None),
         "fmu_log": result.log[-200:],
         "notes": scenario.notes,
         **(extra or {}),
@@ -75,38 +88,97 @@ def run_metadata(scenario: Scenario, result, extra: dict | None = None) -> dict[
 
 
 def run_scenario(scenario: Scenario, out_dir: str | Path, *, progress: bool = True,
-                 plots: bool = True, observers=()) -> tuple[Any, dict]:
+                 plots: bool = True, observers=(), force: bool = False,
+                 signals: SignalGuard | None = None) -> tuple[Any, dict]:
     """Run a bound scenario and write every output file into ``out_dir``.
 
-    Returns (Result, metrics dict). Partial results are written too when the
-    run fails or is interrupted.
+    Returns (Result, metrics dict). The folder is claimed first
+    (``results_io.claim_out_dir``: refused if it holds another run, unless
+    ``force``; raises ``OutDirError``), run.json says "running" before the
+    first step, rows are streamed to ``results.csv.part`` and renamed to
+    results.csv at the end, then run.json gets the final status. Partial
+    results are written too when the run fails or is interrupted.
+    ``signals``: the caller's :class:`~.results_io.SignalGuard` (the CLI
+    installs one before loading); without one a guard is installed here.
     """
+    with claim_out_dir(out_dir, force=force) as folder:
+        if signals is not None:
+            return _run_into(scenario, folder.path, progress, plots, observers, signals)
+        with SignalGuard() as guard:
+            return _run_into(scenario, folder.path, progress, plots, observers, guard)
+
+
+def _run_into(scenario: Scenario, out: Path, progress: bool, plots: bool, observers,
+              signals: SignalGuard) -> tuple[Any, dict]:
     from remus_cosim.analysis.metrics import compute_metrics
 
     from .master import ProgressBar, master_for
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    sim = scenario.simulation
     obs = list(observers)
     if progress:
-        obs.append(ProgressBar(scenario.simulation.n_steps, desc=scenario.name))
+        obs.append(ProgressBar(sim.n_steps, desc=scenario.name))
     master, fmus = master_for(scenario, observers=obs)
+    record = RunRecord(out, run_metadata(scenario, None))
+    stream = CsvStream(out / "results.csv", master.columns)
+    master.observers.append(StreamRows(stream, rows_per_block(sim.step, scenario.outputs.every)))
+    signals.master = master
+    signals.phase = "simulating"
     try:
-        result = master.run()
+        result = master.run(catch_signals=False)
     finally:
+        signals.phase = "finishing"  # from here on a signal is only noted
+        signals.master = None
         fmus.close()
-    result.write_csv(out / "results.csv")
+    if stream.error and result.status == "completed":
+        result.status, result.message = "failed", stream.error
+    elif stream.error and stream.error not in result.message:
+        result.message += f" (then: {stream.error})"
+    stream.close()
+    result.rows_written = stream.rows
     metrics: dict = {}
-    if result.n_rows > 1:
+    if result.n_rows > 1 and not stream.error:
         metrics = compute_metrics(scenario, result)
     meta = run_metadata(scenario, result)
-    (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
-    (out / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
-    if plots and result.n_rows > 1 and scenario.plots.kind != "none":
+    if signals.received:
+        meta["signals"] = list(signals.received)
+    try:
+        write_json_atomic(out / "metrics.json", metrics)
+        record.finish(result.status, **meta)
+    except OSError as e:  # a full disk after the rows: say so, keep what is there
+        result.status = "failed"
+        result.message += f" (then: cannot write run.json or metrics.json in {out}: {e})"
+        with suppress(OSError):
+            record.finish("failed", message=result.message)
+    if plots and result.status == "completed" and scenario.plots.kind != "none":
         from remus_cosim.analysis.plots import plot_result_dir
 
-        plot_result_dir(out)
+        signals.phase = "plotting"
+        try:
+            plot_result_dir(out)
+        except KeyboardInterrupt:
+            signals.phase = "finishing"
+            why = _label(signals.received[-1] if signals.received else "SIGINT")
+            result.status = "interrupted"
+            result.message = (f"interrupted ({why}) while drawing the figures; the simulation "
+                              "completed and results.csv is complete")
+            record.finish("interrupted", message=result.message,
+                          signals=list(signals.received), figures="incomplete")
+        finally:
+            signals.phase = "finishing"
     return result, metrics
+
+
+def _label(name: str) -> str:
+    return "Ctrl-C" if name == "SIGINT" else name
+
+
+class _NotStarted:
+    status, message, steps_done, n_rows, wall_time, log = "running", "", 0, 0, 0.0, []
+    rows_written = 0
+
+    def __init__(self):
+        self.t_end = None
 
 
 SHIPPED = SHIPPED_DIR
@@ -120,17 +192,6 @@ def resolve_scenario(name: str) -> str:
         if "/" not in name and shipped.exists():
             return str(shipped)
     return name
-
-
-def _json_safe(x):
-    """NaN and inf -> null: metrics.json stays strict JSON for other tools."""
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def _load(args) -> Scenario | None:
@@ -150,47 +211,74 @@ def _load(args) -> Scenario | None:
         return None
 
 
-def _sweep_runs(scenario: Scenario, args) -> list[tuple[str, Scenario]]:
+def _sweep_runs(scenario: Scenario, args):
+    """(tag, scenario) per run, each variant loaded just before it runs (a long sweep
+    starts at once). The values were checked against the FMU when the base loaded."""
     if scenario.sweep is None:
-        return [("", scenario)]
-    runs = []
+        yield "", scenario
+        return
     for v in scenario.sweep.values:
         ov = list(args.set) + [f"{scenario.sweep.variable}={json.dumps(v)}"]
         sc = load_scenario(args.scenario, overrides=ov, fmu_dir=args.fmu_dir)
         tag = f"{scenario.sweep.variable}={v}".replace("/", "_")
-        runs.append((tag, sc))
-    return runs
+        yield tag, sc
 
 
 def cli_run(args) -> int:
+    # SIGINT, SIGTERM, SIGHUP: one way, every phase; a process that exits after the run
+    # (main() with argv=None) keeps the handlers to the end
+    with SignalGuard(restore=not getattr(args, "whole_process", False)) as signals:
+        try:
+            return _cli_run(args, signals)
+        except KeyboardInterrupt:
+            name = signals.first or "SIGINT"
+            _err(f"{args.scenario}: interrupted ({_label(name)}) during start-up, before the "
+                 "first step; nothing was run")
+            return EXIT_INTERRUPTED
+        except OutDirError as e:
+            _err(str(e))
+            return EXIT_USER_ERROR
+
+
+def _cli_run(args, signals: SignalGuard) -> int:
     scenario = _load(args)
     if scenario is None:
         return EXIT_USER_ERROR
+    sweep = scenario.sweep is not None
+    parent = claim_out_dir(args.out, force=args.force) if sweep else None
+    status = 0
     try:
-        runs = _sweep_runs(scenario, args)
+        n = len(scenario.sweep.values) if sweep else 1
+        for i, (tag, sc) in enumerate(_sweep_runs(scenario, args)):
+            out = Path(args.out) / tag if tag else Path(args.out)
+            label = f"{sc.name}{' [' + tag + ']' if tag else ''}"
+            if sweep and not args.quiet:
+                print(f"[{i + 1}/{n}] {label} -> {out}", flush=True)
+            signals.phase = "start-up"
+            result, metrics = run_scenario(sc, out, progress=not args.quiet,
+                                           plots=not args.no_plots, force=args.force,
+                                           signals=signals)
+            if result.status == "completed":
+                rtf = (result.t_end - sc.simulation.start) / max(result.wall_time, 1e-12)
+                print(f"{label}: {result.steps_done} steps to t = {result.t_end:.6g} s in "
+                      f"{result.wall_time:.3f} s wall ({rtf:.0f}x real time) -> {out}")
+                for line in _summary(metrics) + sc.notes:
+                    print("  " + line)
+                continue
+            _err(f"{label}: {result.status}: {result.message}")
+            rows = result.rows_written
+            _err(f"partial results ({rows} row{'s' if rows != 1 else ''}, up to t = "
+                 f"{result.times[rows - 1] if rows else float('nan'):.10g} s) "
+                 f"written to {out / 'results.csv'}")
+            status = EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_RUN_FAILED
+            break
     except ScenarioError as e:
         for p in e.problems:
             _err(str(p))
         return EXIT_USER_ERROR
-    status = 0
-    for tag, sc in runs:
-        out = Path(args.out) / tag if tag else Path(args.out)
-        result, metrics = run_scenario(sc, out, progress=not args.quiet, plots=not args.no_plots)
-        label = f"{sc.name}{' [' + tag + ']' if tag else ''}"
-        if result.status == "completed":
-            rtf = (result.t_end - sc.simulation.start) / max(result.wall_time, 1e-12)
-            print(f"{label}: {result.steps_done} steps to t = {result.t_end:.6g} s in "
-                  f"{result.wall_time:.3f} s wall ({rtf:.0f}x real time) -> {out}")
-            for line in _summary(metrics) + sc.notes:
-                print("  " + line)
-        else:
-            _err(f"{label}: {result.status}: {result.message}")
-            _err(f"partial results ({result.n_rows} row{'s' if result.n_rows != 1 else ''}, "
-                 f"up to t = "
-                 f"{result.times[result.n_rows - 1] if result.n_rows else float('nan'):.10g} s) "
-                 f"written to {out / 'results.csv'}")
-            status = EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_RUN_FAILED
-            break
+    finally:
+        if parent is not None:
+            parent.release()
     return status
 
 
