@@ -662,6 +662,13 @@ class PortSlave(Fmi2Slave):
             if p.max is not None:
                 tattrs["max"] = _fmt(p.type, p.max)
             SubElement(sv, p.type, tattrs)
+            if p.choices is not None:
+                # FMI 2.0 has no choices for a String: a tool annotation carries them, so
+                # an importer (the scenario validator) can check a value before running
+                tool = SubElement(SubElement(sv, "Annotations"), "Tool", {"name": "remus-cosim"})
+                items = SubElement(tool, "Choices")
+                for c in p.choices:
+                    SubElement(items, "Item", {"name": c})
         ms = SubElement(root, "ModelStructure")
         index = {p.name: i + 1 for i, p in enumerate(self.PORTS)}
         outs = [p for p in self.PORTS if p.causality == "output"]

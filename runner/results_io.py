@@ -374,6 +374,7 @@ class SignalGuard:
         self.phase = "start-up"
         self.master = None
         self.received: list[str] = []
+        self.runs_done = 0  # runs finished under this guard (a sweep, a campaign)
         self._previous: dict[int, Any] = {}
 
     @property

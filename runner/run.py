@@ -8,7 +8,6 @@ time, how the run ended), ``metrics.json`` and the PNG figures.
 
 from __future__ import annotations
 
-import json
 import platform
 import sys
 from contextlib import suppress
@@ -217,11 +216,11 @@ def _sweep_runs(scenario: Scenario, args):
     if scenario.sweep is None:
         yield "", scenario
         return
+    from remus_cosim.scenarios.check import sweep_variant
+
     for v in scenario.sweep.values:
-        ov = list(args.set) + [f"{scenario.sweep.variable}={json.dumps(v)}"]
-        sc = load_scenario(args.scenario, overrides=ov, fmu_dir=args.fmu_dir)
         tag = f"{scenario.sweep.variable}={v}".replace("/", "_")
-        yield tag, sc
+        yield tag, sweep_variant(scenario, v)
 
 
 def cli_run(args) -> int:
@@ -232,8 +231,10 @@ def cli_run(args) -> int:
             return _cli_run(args, signals)
         except KeyboardInterrupt:
             name = signals.first or "SIGINT"
+            done = signals.runs_done
             _err(f"{args.scenario}: interrupted ({_label(name)}) during start-up, before the "
-                 "first step; nothing was run")
+                 "first step; " + (f"{done} finished run{'s' if done != 1 else ''} in "
+                                   f"{args.out}" if done else "nothing was run"))
             return EXIT_INTERRUPTED
         except OutDirError as e:
             _err(str(e))
@@ -250,6 +251,11 @@ def _cli_run(args, signals: SignalGuard) -> int:
     try:
         n = len(scenario.sweep.values) if sweep else 1
         for i, (tag, sc) in enumerate(_sweep_runs(scenario, args)):
+            if signals.received:  # noted while the last run was finishing: no next run
+                _err(f"{scenario.name}: sweep stopped ({_label(signals.first)}) after {i} of "
+                     f"{n} runs; the finished runs are in {args.out}")
+                status = EXIT_INTERRUPTED
+                break
             out = Path(args.out) / tag if tag else Path(args.out)
             label = f"{sc.name}{' [' + tag + ']' if tag else ''}"
             if sweep and not args.quiet:
@@ -258,10 +264,11 @@ def _cli_run(args, signals: SignalGuard) -> int:
             result, metrics = run_scenario(sc, out, progress=not args.quiet,
                                            plots=not args.no_plots, force=args.force,
                                            signals=signals)
+            signals.runs_done += 1
             if result.status == "completed":
                 rtf = (result.t_end - sc.simulation.start) / max(result.wall_time, 1e-12)
                 print(f"{label}: {result.steps_done} steps to t = {result.t_end:.6g} s in "
-                      f"{result.wall_time:.3f} s wall ({rtf:.0f}x real time) -> {out}")
+                      f"{result.wall_time:.3f} s wall ({rtf:.3g}x real time) -> {out}")
                 for line in _summary(metrics) + sc.notes:
                     print("  " + line)
                 continue

@@ -8,6 +8,7 @@ collected before anything is raised, so a user fixes a file in one pass.
 from __future__ import annotations
 
 import difflib
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,28 @@ def _type_ok(ftype: str, value: Any) -> bool:
     if ftype in ("Integer", "Enumeration"):
         return isinstance(value, int) and not isinstance(value, bool)
     return isinstance(value, _PY_TYPES.get(ftype, (object,)))
+
+
+_INT32 = (-(2**31), 2**31 - 1)
+
+
+def _out_of_range(fv, value: Any) -> str | None:
+    """Why ``value`` is not allowed for ``fv`` by its modelDescription (None if it is)."""
+    if fv.type == "Real" and not math.isfinite(value):
+        return "is not finite"
+    if fv.type in ("Integer", "Enumeration") and not _INT32[0] <= value <= _INT32[1]:
+        return "does not fit FMI's 32-bit Integer"
+    if fv.choices is not None:
+        names = list(fv.choices)
+        if isinstance(value, str) and value not in fv.choices:
+            return f"is not one of {', '.join(map(repr, names))}"
+        if not isinstance(value, str) and value not in fv.choices.values():
+            return f"is not one of {', '.join(f'{n} ({i})' for n, i in fv.choices.items())}"
+    if fv.min is not None and value < fv.min:
+        return f"is below its minimum {fv.min:g}"
+    if fv.max is not None and value > fv.max:
+        return f"is above its maximum {fv.max:g}"
+    return None
 
 
 class _Checker:
@@ -161,6 +184,11 @@ class _Checker:
             if not _type_ok(fv.type, v):
                 self.add(path, f"{comp}.{n} is of type {fv.type}; got {v!r} "
                                f"({type(v).__name__})")
+                return None
+            why = _out_of_range(fv, v)
+            if why:
+                self.add(path, f"{comp}.{n} = {v!r} {why} ({iface.model_name}'s "
+                               "modelDescription)")
                 return None
             out[n] = float(v) if fv.type == "Real" else v
         return out
@@ -319,9 +347,18 @@ class _Checker:
                 self.add("sweep.variable", f"{key!r} is not component.variable; components are: "
                                            f"{_list(sorted(sc.components))}")
             elif comp in self.interfaces:
+                iface = self.interfaces[comp]
+                if not iface.expand(var):  # one message, not one per value
+                    self._scalars("sweep.variable", comp, iface, var, None, "sweep value")
+                    return
+                before, shown = len(self.problems), 10
                 for j, v in enumerate(sc.sweep.values):
-                    self._scalars(f"sweep.values[{j}]", comp, self.interfaces[comp], var, v,
-                                  "sweep value")
+                    self._scalars(f"sweep.values[{j}]", comp, iface, var, v, "sweep value")
+                bad = len(self.problems) - before
+                if bad > shown:  # a long sweep: the first few, and how many in all
+                    del self.problems[before + shown:]
+                    self.add("sweep.values", f"... and {bad - shown} more bad values "
+                                             f"({bad} of {len(sc.sweep.values)})")
 
 
 def bind_scenario(scenario: Scenario, file: str, fmu_dir, broken=frozenset()) -> Binding:
@@ -358,3 +395,31 @@ def _hint(name: str, allowed: list[str]) -> str:
     bases = {a.split("[")[0]: a for a in allowed}
     close = difflib.get_close_matches(name.split("[")[0], list(bases), n=1)
     return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def sweep_variant(scenario: Scenario, value: Any) -> Scenario:
+    """``scenario`` with its sweep variable set to ``value`` (already checked by
+    :func:`bind_scenario`), without reading the file or the FMUs again."""
+
+    sw = scenario.sweep
+    comp, _, var = sw.variable.partition(".")
+    ch = _Checker(scenario, str(scenario.source), None)
+    scal = ch._scalars("sweep.values", comp, scenario.binding.interfaces[comp], var, value,
+                       "sweep value")
+    if not scal:
+        raise ScenarioError(ch.problems)
+    sc = scenario.model_copy(deep=True)
+    sc.components[comp].start[var] = value
+    sc.sweep = None
+    b = scenario.binding
+    starts = {n: dict(v) for n, v in b.starts.items()}
+    starts[comp].update(scal)
+    sc._binding = Binding(fmus=b.fmus, interfaces=b.interfaces, connections=b.connections,
+                          starts=starts, events=b.events, outputs=b.outputs)
+    sc._source, sc._orig_index = scenario._source, scenario._orig_index
+    sc._notes = list(scenario._notes)
+    if sc.reference_result is not None:  # the reference is the file's run, not a variant's
+        sc.reference_result = None
+        sc._notes.append(f"reference result not compared: {sw.variable} = {value!r} is a "
+                         "sweep variant")
+    return sc

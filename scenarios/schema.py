@@ -25,14 +25,16 @@ from __future__ import annotations
 
 import copy
 import difflib
+import functools
 import math
 import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AllowInfNan,
     BaseModel,
     ConfigDict,
     Field,
@@ -45,8 +47,15 @@ from pydantic import (
 SCHEMA_VERSION = 1
 
 # A start value or event value: FMI Real/Integer/Boolean/String, or a list
-# of numbers for a whole vector (``eta0 = [1, 0, 0, 0, 0, 0]``).
-Value = bool | int | float | str | list[float]
+# of numbers for a whole vector (``eta0 = [1, 0, 0, 0, 0, 0]``). NaN and inf
+# pass the schema here and are refused by the check against the FMU, which
+# names the variable; every other number in a scenario must be finite.
+_AnyFloat = Annotated[float, AllowInfNan(True)]
+Value = bool | int | _AnyFloat | str | list[_AnyFloat]
+
+# The most base steps one run may take: the master preallocates the recorded
+# rows, and a run this long (e.g. 5e5 s at 0.01 s) already takes hours here.
+MAX_STEPS = 50_000_000
 
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _REF_RE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.([A-Za-z_][A-Za-z0-9_.]*(\[[0-9]+\])?)$")
@@ -82,7 +91,7 @@ class ScenarioError(Exception):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", populate_by_name=True, allow_inf_nan=False)
 
 
 class Simulation(_Strict):
@@ -109,7 +118,12 @@ class Simulation(_Strict):
                         f"stop ({self.stop!r}) must be after start ({self.start!r})"))
         elif ok_step:
             n = (self.stop - self.start) / self.step
-            if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            if not n <= MAX_STEPS:  # also catches an overflow to inf
+                out.append(("simulation",
+                            f"(stop - start) / step = {n:.6g} steps is more than the "
+                            f"{MAX_STEPS:.0e} one run may take; use a larger step or a "
+                            "shorter run"))
+            elif abs(n - round(n)) > 1e-6 * max(1.0, n):
                 out.append(("simulation.stop",
                             f"stop - start = {self.stop - self.start!r} s is not a whole number "
                             f"of steps of {self.step!r} s ({n:.6g} steps); "
@@ -310,6 +324,11 @@ class Variable:
     variability: str
     unit: str | None
     start: Any
+    min: float | None = None  # declared bounds (Real, Integer, Enumeration)
+    max: float | None = None
+    # allowed values: an Enumeration type's item names -> values, or the names a
+    # String variable declares in its remus-cosim tool annotation (values None)
+    choices: dict[str, int | None] | None = None
 
 
 @dataclass
@@ -355,26 +374,86 @@ class ModelInterface:
         return out
 
 
+TOOL = "remus-cosim"  # the tool name of this project's modelDescription annotations
+
+
 def read_interface(fmu_path: str | Path) -> ModelInterface:
-    """Read an FMU's (or an extracted FMU folder's) modelDescription via fmpy."""
+    """Read an FMU's (or an extracted FMU folder's) modelDescription via fmpy.
+
+    Cached per file (path, size, modification time): validating a scenario,
+    a sweep or a campaign reads each FMU once.
+    """
+    p = Path(fmu_path).resolve()
+    st = p.stat() if p.is_file() else (p / "modelDescription.xml").stat()
+    return _read_interface(p, st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _read_interface(p: Path, _size: int, _mtime: int) -> ModelInterface:
     from fmpy import read_model_description
 
     # validate=False: pythonfmu output lacks InitialUnknowns; `fmpy validate` is the FMU tests job
-    md = read_model_description(str(fmu_path), validate=False)
+    md = read_model_description(str(p), validate=False)
+    annotated = _string_choices(p)
     variables = {}
     for v in md.modelVariables:
+        dt = getattr(v, "declaredType", None)
         unit = getattr(v, "unit", None)
-        if unit is None and getattr(v, "declaredType", None) is not None:
-            unit = getattr(v.declaredType, "unit", None)
+        if unit is None and dt is not None:
+            unit = getattr(dt, "unit", None)
+        lo = _number(getattr(v, "min", None) if getattr(v, "min", None) is not None
+                     else getattr(dt, "min", None))
+        hi = _number(getattr(v, "max", None) if getattr(v, "max", None) is not None
+                     else getattr(dt, "max", None))
+        choices = None
+        if v.type == "Enumeration" and dt is not None and dt.items:
+            choices = {it.name: int(it.value) for it in dt.items}
+        elif v.name in annotated:
+            choices = dict.fromkeys(annotated[v.name])
         variables[v.name] = Variable(
             name=v.name, vr=int(v.valueReference), type=v.type, causality=v.causality,
             variability=v.variability, unit=unit or None, start=v.start,
+            min=lo, max=hi, choices=choices,
         )
     ident = md.coSimulation.modelIdentifier if md.coSimulation is not None else None
     return ModelInterface(
         model_name=md.modelName, guid=md.guid, fmi_version=md.fmiVersion,
         generation_tool=md.generationTool, variables=variables, model_identifier=ident,
     )
+
+
+def _number(x: Any) -> float | None:
+    if x is None:
+        return None
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return None
+
+
+def _string_choices(p: Path) -> dict[str, list[str]]:
+    """Variable name -> allowed strings, from ``<Annotations><Tool name="remus-cosim">
+    <Choices><Item name=.../>`` in the modelDescription (fmus/base.py writes them)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    try:
+        if p.is_dir():
+            xml = (p / "modelDescription.xml").read_bytes()
+        else:
+            with zipfile.ZipFile(p) as z:
+                xml = z.read("modelDescription.xml")
+        root = ET.fromstring(xml)
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return {}
+    out = {}
+    for sv in root.iter("ScalarVariable"):
+        for tool in sv.findall("Annotations/Tool"):
+            if tool.get("name") == TOOL:
+                names = [it.get("name") for it in tool.findall("Choices/Item")]
+                if names:
+                    out[sv.get("name")] = [n for n in names if n is not None]
+    return out
 
 
 @dataclass(frozen=True)
@@ -416,9 +495,15 @@ def _fmt_path(loc: tuple) -> str:
 def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
     """Read TOML and resolve ``extends`` (tables merge, arrays replace)."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_bytes().decode("utf-8")
     except OSError as e:
         problem = Problem(str(path), "", f"cannot read the file: {e.strerror}")
+        raise ScenarioError([problem]) from None
+    except UnicodeDecodeError as e:
+        line = path.read_bytes()[: e.start].count(b"\n") + 1
+        problem = Problem(str(path), "", f"not UTF-8 text: byte 0x{e.object[e.start]:02x} at "
+                                         f"line {line} (offset {e.start}); TOML files are "
+                                         "UTF-8, save it as UTF-8")
         raise ScenarioError([problem]) from None
     try:
         data = tomllib.loads(text)
@@ -468,10 +553,18 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return m.group(1), m.group(2), value
 
 
-def _apply_overrides(data: dict, overrides, file: str,
-                     notes: list[str] | None = None) -> list[Problem]:
-    """Apply ``--set`` strings to the raw scenario; what they imply goes to ``notes``."""
+_MISSING = object()
+
+
+def _apply_overrides(data: dict, overrides, file: str, notes: list[str] | None = None,
+                     origins: dict[str, str] | None = None) -> list[Problem]:
+    """Apply ``--set`` strings to the raw scenario; what they imply goes to ``notes``.
+
+    ``origins`` receives key path -> ``--set`` text for every value set, so a
+    problem with that value is reported against the command line, not the file.
+    """
     problems = []
+    changed: list[str] = []
     for text in overrides:
         try:
             comp, var, value = parse_override(text)
@@ -479,24 +572,60 @@ def _apply_overrides(data: dict, overrides, file: str,
             problems.append(Problem(file, "--set", str(e)))
             continue
         if comp == "simulation":
-            data.setdefault("simulation", {})[var] = value
-            continue
-        comps = data.get("components")
-        if not isinstance(comps, dict) or comp not in comps or not isinstance(comps[comp], dict):
-            known = sorted(comps) if isinstance(comps, dict) else []
-            problems.append(Problem(file, "--set", f"unknown component {comp!r} in {text!r}; "
-                                                   f"components are: {', '.join(known)}; "
-                                                   "or use simulation.start/stop/step/algorithm"))
-            continue
-        if var in ("fmu", "step_multiple"):  # the component's own keys: swap an FMU
-            if (var == "fmu" and value != comps[comp].get("fmu")
-                    and data.pop("reference_result", None) is not None and notes is not None):
-                # the committed reference is the composition before the swap
-                notes.append(f"reference result not compared: --set {text} swaps an FMU")
-            comps[comp][var] = value
+            table = data.setdefault("simulation", {})
+            if not isinstance(table, dict):
+                problems.append(Problem(f"--set {text}", "simulation",
+                                        "the file's simulation is not a table"))
+                continue
+            path = f"simulation.{var}"
         else:
-            comps[comp].setdefault("start", {})[var] = value
+            comps = data.get("components")
+            if (not isinstance(comps, dict) or comp not in comps
+                    or not isinstance(comps[comp], dict)):
+                known = sorted(comps) if isinstance(comps, dict) else []
+                problems.append(Problem(file, "--set",
+                                        f"unknown component {comp!r} in {text!r}; components "
+                                        f"are: {', '.join(known)}; or use "
+                                        "simulation.start/stop/step/algorithm"))
+                continue
+            if var in ("fmu", "step_multiple"):  # the component's own keys: swap an FMU
+                table, path = comps[comp], f"components.{comp}.{var}"
+                if (var == "fmu" and value != comps[comp].get("fmu")
+                        and data.pop("reference_result", None) is not None
+                        and notes is not None):
+                    # the committed reference is the composition before the swap
+                    notes.append(f"reference result not compared: --set {text} swaps an FMU")
+            else:
+                table = comps[comp].setdefault("start", {})
+                if not isinstance(table, dict):
+                    problems.append(Problem(f"--set {text}", f"components.{comp}.start",
+                                            "the file's start is not a table"))
+                    continue
+                path = f"components.{comp}.start.{var}"
+        if table.get(var, _MISSING) != value:
+            changed.append(text)
+        table[var] = value
+        if origins is not None:
+            origins[path] = text
+    if changed and data.pop("reference_result", None) is not None and notes is not None:
+        # the committed reference is a run of the file as it is
+        notes.append(f"reference result not compared: --set {', '.join(changed)} "
+                     f"change{'s' if len(changed) == 1 else ''} the run the reference was "
+                     "made with")
     return problems
+
+
+def _attribute(problems: list[Problem], origins: dict[str, str]) -> list[Problem]:
+    """Report a problem with a value that came from ``--set`` against that ``--set``."""
+    if not origins:
+        return problems
+    out = []
+    for p in problems:
+        text = next((t for k, t in origins.items()
+                     if p.path == k or p.path.startswith((k + ".", k + "["))
+                     or (p.path == "simulation" and k.startswith("simulation."))), None)
+        out.append(Problem(f"--set {text}", p.path, p.message) if text else p)
+    return out
 
 
 def _schema_problems(e: ValidationError, file: str) -> list[Problem]:
@@ -579,7 +708,8 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
     file = str(path)
     data = _read_toml(path)
     notes: list[str] = []
-    problems = _apply_overrides(data, overrides, file, notes)
+    origins: dict[str, str] = {}
+    problems = _apply_overrides(data, overrides, file, notes, origins)
     broken: set[str] = set()
     try:
         scenario = Scenario.model_validate(data)
@@ -587,7 +717,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         problems += _schema_problems(e, file)
         scenario, broken = _salvage(data, e)
     if scenario is None:
-        raise ScenarioError(problems)
+        raise ScenarioError(_attribute(problems, origins))
     scenario._source = path
     scenario._notes = notes
     if "simulation" not in broken:
@@ -603,7 +733,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = (),
         except ScenarioError as e:
             problems += e.problems
     if problems:
-        raise ScenarioError(problems)
+        raise ScenarioError(_attribute(problems, origins))
     return scenario
 
 

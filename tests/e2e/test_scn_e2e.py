@@ -243,7 +243,7 @@ def test_gauss_seidel_differs_from_jacobi_by_the_one_step_delay_only(run):
 def test_sweep_writes_one_folder_per_value(fmu_dir, tmp_path):
     assert main(["run", "paper_steering_gamma_sweep", "--out", str(tmp_path), "--fmu-dir",
                  str(fmu_dir), "--quiet", "--no-plots", "--set", "simulation.stop=0.5"]) == 0
-    folders = sorted(p.name for p in tmp_path.iterdir())
+    folders = sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("."))
     assert folders == [f"controller.Gamma={g}" for g in ("100.0", "15.0", "5.0", "50.0")]
     meta = json.loads((tmp_path / "controller.Gamma=50.0" / "run.json").read_text())
     assert meta["scenario_content"]["components"]["controller"]["start"]["Gamma"] == 50.0
