@@ -20,6 +20,7 @@ from .schema import (
     ScalarConnection,
     Scenario,
     ScenarioError,
+    path_exists,
     read_interface,
     resolve_fmu,
 )
@@ -122,7 +123,7 @@ class _Checker:
         for name, c in self.sc.components.items():
             p = resolve_fmu(c.fmu, scenario_dir, self.fmu_dir)
             path = f"components.{name}.fmu"
-            if not p.exists():
+            if not path_exists(p):
                 folder = p.parent
                 avail = sorted(q.stem for q in folder.glob("*.fmu")) if folder.is_dir() else []
                 hint = (f"FMUs in {folder}: {_list(avail)}" if avail else
@@ -327,7 +328,7 @@ class _Checker:
                          f"{c.step_multiple} does not divide the {n} base steps")
         if sc.reference_result is not None and sc.source is not None:
             p = sc.source.parent / sc.reference_result.file
-            if not p.exists():
+            if not path_exists(p):
                 self.add("reference_result.file", f"{sc.reference_result.file!r} not found "
                                                   f"(looked for {p})")
         if sc.plots.kind != "none":

@@ -515,10 +515,13 @@ def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
     if not isinstance(base, str):
         raise ScenarioError([Problem(str(path), "extends",
                                      f"must be a file name (string), got {base!r}")])
+    if "\0" in base:
+        raise ScenarioError([Problem(str(path), "extends",
+                                     f"{base!r} is not a file name (it holds a NUL character)")])
     base_path = (path.parent / base).resolve()
     if base_path in seen or base_path == path.resolve():
         raise ScenarioError([Problem(str(path), "extends", f"circular extends of {base!r}")])
-    if not base_path.exists():
+    if not path_exists(base_path):
         raise ScenarioError([Problem(str(path), "extends", f"file {base!r} not found "
                                                            f"(looked in {path.parent})")])
     parent = _read_toml(base_path, seen + (path.resolve(),))
@@ -800,6 +803,14 @@ def _salvage(data: dict, e: ValidationError) -> tuple[Scenario | None, set[str]]
         return None, broken
     sc._orig_index = kept
     return sc, broken
+
+
+def path_exists(p: Path) -> bool:
+    """``p.exists()`` that is False for a name no file can have (NUL, too long)."""
+    try:
+        return p.exists()
+    except (OSError, ValueError):
+        return False
 
 
 def resolve_fmu(fmu: str, scenario_dir: Path, fmu_dir: str | Path | None) -> Path:
