@@ -84,3 +84,25 @@ def test_compare_reference_pass_fail_and_partial(tmp_path):
     assert not half["pass"] and not half["covers_reference"] and half["rows_compared"] == 6
     missing = compare_reference(t, ["q.y"], x, ref, atol=1e-9, rtol=0.0, variables=["p.x"])
     assert missing["missing"] == ["p.x"] and not missing["pass"]
+
+
+def test_overshoot_and_settling_of_a_downward_step():
+    """15 -> 5 undershooting to 4: 10 % of the 10 m step; the 2 % band is 0.2 m around 5
+    (a band taken from |target| = 5 would be 0.1 m and settle a sample later)."""
+    from remus_cosim.analysis.metrics import overshoot_percent, settling_time
+
+    t = np.arange(7.0)
+    y = np.array([15.0, 9.0, 4.0, 5.5, 4.85, 5.05, 5.0])
+    assert overshoot_percent(y, 5.0) == pytest.approx(10.0)
+    assert settling_time(t, y, 5.0) == 4.0
+
+
+def test_overshoot_and_settling_of_a_step_from_a_non_zero_start():
+    """10 -> 12 peaking at 12.3: 15 % of the 2 m step (not 2.5 % of 12); the band is
+    0.04 m (2 % of the step, not 0.24 m from |target|)."""
+    from remus_cosim.analysis.metrics import overshoot_percent, settling_time
+
+    t = np.arange(7.0)
+    y = np.array([10.0, 11.0, 12.3, 11.9, 12.03, 12.0, 12.0])
+    assert overshoot_percent(y, 12.0) == pytest.approx(15.0)
+    assert settling_time(t, y, 12.0) == 4.0

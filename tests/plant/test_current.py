@@ -121,3 +121,31 @@ def test_bad_step():
         ConstantCurrent().step(ConstantCurrent().initial_state(), -1.0)
     with pytest.raises(ValueError, match="no rng_state"):
         GaussMarkovCurrent().step(CurrentState(), 0.1)
+
+
+def test_gauss_markov_direction_has_its_own_time_constant_and_statistics():
+    """Speed and direction with different time constants (2 s and 20 s): the direction's
+    mean, spread and correlation time are its own. A model that used the speed's time
+    constant (or sigma) for the direction fails every line below."""
+    model = GaussMarkovCurrent(mean_speed=0.3, speed_sigma=0.02, speed_time_constant=2.0,
+                               mean_direction=1.0, direction_sigma=0.3,
+                               direction_time_constant=20.0, seed=5)
+    s = model.initial_state()
+    h, n = 1.0, 40000  # 2000 direction time constants
+    speeds, dirs = np.empty(n), np.empty(n)
+    for i in range(n):
+        s, _ = model.step(s, h)
+        speeds[i], dirs[i] = s.speed, s.direction
+    assert dirs.mean() == pytest.approx(1.0, abs=0.05)
+    assert dirs.std() == pytest.approx(0.3, rel=0.1)
+    assert speeds.std() == pytest.approx(0.02, rel=0.1)
+
+    def corr(x, lag):
+        x = x - x.mean()
+        return (x[lag:] @ x[:-lag]) / (x @ x)
+
+    # exact discretisation: correlation exp(-lag h / T) for each process
+    assert corr(dirs, 1) == pytest.approx(math.exp(-1.0 / 20.0), abs=0.02)
+    assert corr(dirs, 20) == pytest.approx(math.exp(-1.0), abs=0.08)
+    assert corr(speeds, 1) == pytest.approx(math.exp(-1.0 / 2.0), abs=0.03)
+    assert abs(corr(speeds, 20)) < 0.05  # exp(-10): the speed has long forgotten

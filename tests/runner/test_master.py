@@ -233,3 +233,19 @@ def test_the_step_loop_allocates_nothing_that_grows_with_the_run():
         tracemalloc.stop()
     # a few transient Python objects, never anything per step (measured ~1.3 kB)
     assert peaks[1] < 4096 and peaks[1] <= peaks[0] + 512
+
+
+@pytest.mark.parametrize("stop, step, n", [(0.58, 0.01, 58), (0.7, 0.1, 7), (0.3, 0.1, 3),
+                                           (1.0, 0.1, 10), (2.3, 0.1, 23)])
+def test_the_master_takes_exactly_the_schemas_number_of_steps(stop, step, n):
+    """stop / step is not a whole number in floating point (0.58 / 0.01 = 57.99999999999999):
+    truncating instead of rounding would drop the last step."""
+    from remus_cosim.scenarios.schema import Simulation
+
+    assert Simulation(stop=stop, step=step).n_steps == n
+    assert Simulation(stop=stop, step=step).problems() == []
+    c = clock()
+    res = run([c], [], stop=stop, step=step)
+    assert res.status == "completed" and res.steps_done == n and res.n_rows == n + 1
+    assert [t for (_, call, t) in c.calls if call == "do_step"] == [k * step for k in range(n)]
+    assert res.t_end == n * step and res.t_end == pytest.approx(stop, abs=1e-12)
