@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import subproc
 
 from remus_cosim.fmus.testing import built_fmus
 from remus_cosim.runner.cli import main
@@ -170,7 +171,11 @@ def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
         assert chunk, seen.decode(errors="replace")
         seen += chunk
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
+    try:
+        _, err = p.communicate(timeout=subproc.SLOW)
+    except subprocess.TimeoutExpired as e:
+        p.kill()
+        pytest.fail(f"no exit {subproc.SLOW} s after Ctrl-C:\n{subproc.describe(e)}")
     err = (seen + err).decode(errors="replace")
     assert p.returncode == 130, err
     assert "interrupted (Ctrl-C) at t = " in err and "Traceback" not in err

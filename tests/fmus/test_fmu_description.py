@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import pytest
+import subproc
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -31,8 +31,7 @@ def test_fmpy_validate_reports_no_problem(fmu_paths, model):
 @pytest.mark.parametrize("model", ALL)
 def test_fmutool_check_reports_no_problem(fmu_paths, model):
     fmutool = Path(sys.executable).with_name("fmutool")
-    r = subprocess.run([str(fmutool), "-input", str(fmu_paths[model]), "-check"],
-                       capture_output=True, text=True, timeout=120)
+    r = subproc.run([str(fmutool), "-input", str(fmu_paths[model]), "-check"])
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     assert "This FMU seems to be compliant with FMI-2.0" in out, out

@@ -16,13 +16,13 @@ their cause, as strict expected failures.
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import interop_hosts as hosts
 import numpy as np
 import pytest
+import subproc
 from test_cross_tool import CSV_TOL, TOL, _master, _names
 
 from remus_cosim.runner.export import embedded_python_env, export_notes, export_ssp
@@ -135,9 +135,9 @@ def test_ecos_command_line_exits_cleanly(runs, request):
 def test_fmus_import_no_scipy(scenario, real_fmu_dir, tmp_path):
     """What the FMUs import, a C host's interpreter must finalise again: no scipy there."""
     out = tmp_path / "modules.npz"
-    proc = subprocess.run([sys.executable, str(hosts.HERE), "modules",
-                           str(ROOT / "scenarios" / f"{scenario}.toml"), "3", str(out),
-                           str(real_fmu_dir)], capture_output=True, text=True, timeout=120)
+    proc = subproc.run([sys.executable, str(hosts.HERE), "modules",
+                        str(ROOT / "scenarios" / f"{scenario}.toml"), "3", str(out),
+                        str(real_fmu_dir)])
     # judged by the file it wrote; the exit status is the exit tests' subject
     assert out.exists(), f"status {proc.returncode}: {proc.stderr}"
     modules = set(np.load(out)["modules"].tolist())

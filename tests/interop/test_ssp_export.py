@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import os
 import re
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
 
 import pytest
+import subproc
 from lxml import etree
 
 from remus_cosim.runner.export import (
@@ -203,9 +203,7 @@ def test_output_must_be_an_ssp_file(toy_scenario, tmp_path):
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "remus_cosim.runner.cli", *args],
-                          capture_output=True,
-                          text=True, cwd=cwd, timeout=120)
+    return subproc.run([sys.executable, "-m", "remus_cosim.runner.cli", *args], cwd=cwd)
 
 
 def test_cli_export_ssp(toy_fmu_dir, tmp_path):

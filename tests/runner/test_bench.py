@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import subproc
 
 from remus_cosim.fmus.testing import built_fmus
 from remus_cosim.runner.bench import (
@@ -154,12 +154,11 @@ def test_bench_command_bad_what_is_status_2(fmu_dir, capsys):
 
 def test_bench_command_with_libcosim_in_its_own_process(fmu_dir):
     # libcosim loads the FMUs' libraries itself: run it as the real command line does
-    proc = subprocess.run(
+    proc = subproc.run(
         [sys.executable, "-m", "remus_cosim.runner.cli", "bench", "--fmu-dir", str(fmu_dir),
          "--what",
          "libcosim", "stop=0.1", "scenarios=remus6dof_depth_heading"],
-        capture_output=True, text=True, timeout=120, cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)})
+        cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "(c) libcosim" in proc.stdout and "not run" not in proc.stdout, proc.stdout
     m = re.search(r"\(c\) vs \(b\): max \|c - b\| = (\S+) on", proc.stdout)
