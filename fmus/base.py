@@ -16,7 +16,10 @@ The base handles registration and storage (``self.v``: FMI name -> value),
 parameter checks (NaN, min/max, choices) with a log message naming the
 variable and value, NaN inputs (the step is refused: fmi2Discard with a
 message), divergence (fmi2Discard with a message), FMU state get/set and
-serialisation (JSON, so numpy arrays and generators are encoded), and the
+serialisation (JSON, so numpy arrays and generators are encoded), the error
+paths of other hosts (unknown value references, wrong types, outputs given
+values, calls in the wrong FMI phase, garbage state blobs: logged at
+fmi2Error, no effect, never an exception into pythonfmu's runtime), and the
 modelDescription.xml (``to_xml``, called by the builder).
 
 Port access for slaves: ``vec(base)`` / ``read_ports(bases)`` read vector
