@@ -118,12 +118,15 @@ def _run_into(scenario: Scenario, out: Path, progress: bool, plots: bool, observ
     if progress:
         obs.append(ProgressBar(sim.n_steps, desc=scenario.name))
     master, fmus = master_for(scenario, observers=obs)
-    record = RunRecord(out, run_metadata(scenario, None))
-    stream = CsvStream(out / "results.csv", master.columns)
-    master.observers.append(StreamRows(stream, rows_per_block(sim.step, scenario.outputs.every)))
+    # from here on a signal asks the master to stop (it stops before its first step if
+    # one came during the set-up below), so run.json never says "running" for nothing
     signals.master = master
     signals.phase = "simulating"
     try:
+        record = RunRecord(out, run_metadata(scenario, None))
+        stream = CsvStream(out / "results.csv", master.columns)
+        master.observers.append(StreamRows(stream, rows_per_block(sim.step,
+                                                                  scenario.outputs.every)))
         result = master.run(catch_signals=False)
     finally:
         signals.phase = "finishing"  # from here on a signal is only noted
@@ -239,6 +242,9 @@ def cli_run(args) -> int:
         except OutDirError as e:
             _err(str(e))
             return EXIT_USER_ERROR
+        except OSError as e:  # the folder was fine when claimed, then e.g. the disk filled
+            _err(f"--out {args.out}: cannot write the results: {e}")
+            return EXIT_RUN_FAILED
 
 
 def _cli_run(args, signals: SignalGuard) -> int:
