@@ -193,10 +193,6 @@ def _nothing(*_args):
     return None
 
 
-def _refuse_step(*_args):
-    return False
-
-
 def _placeholders(ftype: str):
     return lambda vrs, *_: [_PLACEHOLDER[ftype]] * len(vrs)
 
@@ -441,28 +437,40 @@ class PortSlave(Fmi2Slave):
     # distinct request (an importer asks for the same list every step) and then
     # read or write the names in one call. A request with a bad value reference
     # is never cached: it goes to the checked path, which logs what is wrong.
-    @_never_raises("fmi2GetReal", _placeholders("Real"))
+    # (the guard is written out in these two, not _never_raises: no extra frame per call)
     def get_real(self, vrs):
-        key = tuple(vrs)
-        read = self._real_readers.get(key)
-        if read is None:
-            names = self._real_vr
-            if not all(vr in names for vr in key):
-                return self._get("fmi2GetReal", vrs, "Real")
-            read = self._real_readers[key] = _reader([names[vr] for vr in key])
-        return read(self.v)
+        try:
+            key = tuple(vrs)
+            read = self._real_readers.get(key)
+            if read is None:
+                names = self._real_vr
+                if not all(vr in names for vr in key):
+                    return self._get("fmi2GetReal", vrs, "Real")
+                read = self._real_readers[key] = _reader([names[vr] for vr in key])
+            return read(self.v)
+        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C++ runtime
+            return self._unexpected("fmi2GetReal", exc, [math.nan] * len(vrs))
 
-    @_never_raises("fmi2SetReal", _nothing)
     def set_real(self, vrs, values):
-        key = tuple(vrs)
-        names = self._real_writers.get(key)
-        if names is None or self.phase == "terminated":
-            settable = self._real_settable_vr
-            if self.phase == "terminated" or not all(vr in settable for vr in key):
-                return self._set("fmi2SetReal", vrs, values, "Real")
-            names = self._real_writers[key] = tuple(settable[vr] for vr in key)
-        # pythonfmu hands over Python floats; other callers may not
-        self.v.update(zip(names, map(float, values), strict=False))  # as pythonfmu
+        try:
+            key = tuple(vrs)
+            names = self._real_writers.get(key)
+            if names is None or self.phase == "terminated":
+                settable = self._real_settable_vr
+                if self.phase == "terminated" or not all(vr in settable for vr in key):
+                    return self._set("fmi2SetReal", vrs, values, "Real")
+                names = self._real_writers[key] = tuple(settable[vr] for vr in key)
+            # pythonfmu hands over Python floats; other callers may not
+            self.v.update(zip(names, map(float, values), strict=False))  # as pythonfmu
+        except BaseException as exc:  # noqa: BLE001
+            return self._unexpected("fmi2SetReal", exc, None)
+
+    def _unexpected(self, call: str, exc: BaseException, fallback):
+        try:
+            self._fail(f"{call}: unexpected {exc!r}; the call had no effect")
+        except BaseException:  # noqa: BLE001, S110 - logging itself failed: stay silent
+            pass
+        return fallback
 
     @_never_raises("fmi2EnterInitializationMode", _nothing)
     def enter_initialization_mode(self) -> None:
@@ -499,9 +507,14 @@ class PortSlave(Fmi2Slave):
     def terminate(self) -> None:
         self.phase = "terminated"
 
-    @_never_raises("fmi2DoStep", _refuse_step)
     def do_step(self, current_time: float, step_size: float) -> bool:
         """One step; False (fmi2Discard) with a logged message on any problem."""
+        try:
+            return self._do_step(current_time, step_size)
+        except BaseException as exc:  # noqa: BLE001 - nothing may reach the C++ runtime
+            return self._unexpected("fmi2DoStep", exc, False)
+
+    def _do_step(self, current_time: float, step_size: float) -> bool:
         if not self.initialized or self.phase == "terminated":
             why = ("the instance is terminated" if self.phase == "terminated" else
                    self.failed or "fmi2ExitInitializationMode was not called")
