@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import subproc
 
 from remus_cosim.fmus.testing import built_fmus
 from remus_cosim.runner.cli import main
@@ -171,7 +172,11 @@ def test_ctrl_c_on_the_command_line_leaves_partial_results(fmu_dir, tmp_path):
         assert chunk, seen.decode(errors="replace")
         seen += chunk
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
+    try:
+        _, err = p.communicate(timeout=subproc.SLOW)
+    except subprocess.TimeoutExpired as e:
+        p.kill()
+        pytest.fail(f"no exit {subproc.SLOW} s after Ctrl-C:\n{subproc.describe(e)}")
     err = (seen + err).decode(errors="replace")
     assert p.returncode == 130, err
     assert "paper_steering: interrupted: Ctrl-C at t = " in err and "Traceback" not in err
@@ -246,7 +251,7 @@ def test_gauss_seidel_differs_from_jacobi_by_the_one_step_delay_only(run):
 def test_sweep_writes_one_folder_per_value(fmu_dir, tmp_path):
     assert main(["run", "paper_steering_gamma_sweep", "--out", str(tmp_path), "--fmu-dir",
                  str(fmu_dir), "--quiet", "--no-plots", "--set", "simulation.stop=0.5"]) == 0
-    folders = sorted(p.name for p in tmp_path.iterdir())
+    folders = sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("."))
     assert folders == [f"controller.Gamma={g}" for g in ("100.0", "15.0", "5.0", "50.0")]
     meta = json.loads((tmp_path / "controller.Gamma=50.0" / "run.json").read_text())
     assert meta["scenario_content"]["components"]["controller"]["start"]["Gamma"] == 50.0
