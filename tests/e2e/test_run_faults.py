@@ -271,7 +271,7 @@ def test_ctrl_c_while_drawing_the_figures(fmu_dir, tmp_path, monkeypatch, capsys
     import remus_cosim.analysis.plots as plots_module
     from remus_cosim.runner.cli import main
 
-    def plot_and_interrupt(folder):
+    def plot_and_interrupt(folder, say=None):
         os.kill(os.getpid(), signal.SIGINT)
         raise AssertionError("the signal should have interrupted the plotting")
 
