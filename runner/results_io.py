@@ -389,7 +389,7 @@ class SignalGuard:
         if self.phase == "simulating" and self.master is not None and len(self.received) < 3:
             # a stop at the next step boundary (milliseconds away): raising here could
             # land inside an FMU's own Python code
-            self.master.request_stop("interrupted", f"interrupted ({_label(self.first)})")
+            self.master.request_stop("interrupted", _label(self.first))  # "interrupted" once
             return
         raise KeyboardInterrupt(name)
 

@@ -79,7 +79,7 @@ def test_a_stop_signal_ends_the_run_cleanly(fmu_dir, tmp_path, sig):
     _, err = _finish(p, seen)
     label = "Ctrl-C" if sig == "SIGINT" else sig
     assert p.returncode == 130, err
-    assert f"interrupted ({label}) at t = " in err and "Traceback" not in err
+    assert f"interrupted: {label} at t = " in err and "Traceback" not in err
     cols, data = read_csv(tmp_path / "results.csv")
     meta = _meta(tmp_path)
     assert meta["status"] == "interrupted" and meta["signals"] == [sig]

@@ -30,7 +30,7 @@ def test_run_without_fmu_dir_builds_what_it_needs_into_the_cache(tmp_path, monke
             "(its name is the hash of the FMU sources") in err
     assert sorted(p.name for p in folder.iterdir()) == ["RbfSmcController.fmu", "RemusPlant.fmu"]
     assert (tmp_path / "out" / "results.csv").is_file()
-    assert main(args) == 0  # the second time: nothing to build
+    assert main([*args, "--force"]) == 0  # the second time (over the first run): no build
     assert "building" not in capsys.readouterr().err
 
 

@@ -164,5 +164,5 @@ def test_every_stop_signal_is_handled_alike(sig):
     name = signal.Signals(sig).name
     assert g.received == [name] * 4
     label = "Ctrl-C" if name == "SIGINT" else name
-    assert m.stops == [("interrupted", f"interrupted ({label})")] * 2
+    assert m.stops == [("interrupted", label)] * 2  # "interrupted" is the status: said once
     assert signal.getsignal(sig) is not g._handler  # restored

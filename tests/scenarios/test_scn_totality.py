@@ -40,8 +40,8 @@ def _validate(fmu_dir, capsys, scenario="paper_steering", *sets):
 
 def test_the_modelDescription_declares_ranges_and_choices(fmu_dir):
     ctrl = read_interface(fmu_dir / "RbfSmcController.fmu")
-    assert ctrl.variables["mode"].choices == dict.fromkeys(
-        ["paper_steering", "paper_diving", "auv_6dof"])
+    assert ctrl.variables["mode"].items == {"paper_steering": 1, "paper_diving": 2,
+                                            "auv_6dof": 3}
     plant = read_interface(fmu_dir / "RemusPlant.fmu")
     assert plant.variables["substeps"].min == 1.0 and plant.variables["m"].min == 0.0
 
@@ -51,8 +51,8 @@ def test_the_modelDescription_declares_ranges_and_choices(fmu_dir):
                          "modelDescription)"),
     ("plant.m=-30", "plant.m = -30 is below its minimum 0"),
     ("controller.Gamma=-5", "controller.Gamma[1] = -5 is below its minimum -1"),
-    ('controller.mode="bogus"', "controller.mode = 'bogus' is not one of 'paper_steering', "
-                                "'paper_diving', 'auv_6dof'"),
+    ('controller.mode="bogus"', "controller.mode is a choice; got 'bogus', expected one of "
+                                "its item names: 'paper_steering', 'paper_diving', 'auv_6dof'"),
     ("plant.eta0=[0, 0, nan, 0, 0, 0]", "plant.eta0[3] = nan is not finite"),
     ("plant.substeps=4294967296", "plant.substeps = 4294967296 does not fit FMI's 32-bit"),
 ])
