@@ -39,6 +39,11 @@ def error_signal(actual: list[np.ndarray], desired: list[np.ndarray],
     return np.sqrt(np.sum(d * d, axis=0))
 
 
+def cross_track(x: np.ndarray, y: np.ndarray, centre, radius: float) -> np.ndarray:
+    """Distance to a circle: ``| ||(x, y) - centre|| - radius |`` per sample."""
+    return np.abs(np.hypot(x - centre[0], y - centre[1]) - radius)
+
+
 def after(t: np.ndarray, x: np.ndarray, t_from: float) -> np.ndarray:
     """Samples of ``x`` at ``t >= t_from`` (with a tiny tolerance for the grid)."""
     return x[t >= t_from - 1e-9]
@@ -144,7 +149,7 @@ def compute_metrics(scenario, result) -> dict:
     if m.circles:
         out["circles"] = {}
     for c in m.circles:
-        ct = np.abs(np.hypot(col(c.x) - c.centre[0], col(c.y) - c.centre[1]) - c.radius)
+        ct = cross_track(col(c.x), col(c.y), c.centre, c.radius)
         late = after(t, ct, m.transient)
         out["circles"][c.name] = {"rms": rms(late), "max": float(np.max(late)) if len(late)
                                   else math.nan, "after": m.transient, "final": float(ct[-1])}

@@ -720,18 +720,35 @@ def _metric_signals(m: Metrics) -> list[str]:
     return list(dict.fromkeys(out))
 
 
+DERIVED_TRACES = ("error.", "cross_track.")  # the metrics' own signals, computed per run
+
+
+def derived_traces(m: Metrics) -> list[str]:
+    """``error.<name>`` per error metric, ``cross_track.<name>`` per circle metric."""
+    return [f"error.{e.name}" for e in m.errors] + [f"cross_track.{c.name}" for c in m.circles]
+
+
 def _trace_signals(c: Campaign, v0: VariantPlan, add) -> tuple[tuple[str, ...], int]:
-    if c.traces.signals is None:  # what the error, settling and cross-track metrics read
-        m = v0.metrics
-        signals = [s for s in _metric_signals(m) if s not in (*m.controls, *m.weights)]
+    m = v0.metrics
+    if c.traces.signals is None:
+        # the error and cross-track signals the metrics judge (a heading error wraps, a
+        # heading does not), then what the settling metrics watch
+        signals = list(dict.fromkeys(derived_traces(m) + [st.signal for st in m.settling]))
     else:
         signals = list(c.traces.signals)
+        derived = derived_traces(m)
         for i, s in enumerate(signals):
+            if s.startswith(DERIVED_TRACES):
+                if s not in derived:
+                    add(f"traces.signals[{i}]", f"{s!r}: the base scenario's metrics give "
+                                                f"{', '.join(derived) or 'no such signals'}")
+                continue
             comp, _, var = s.partition(".")
             iface = v0.interfaces.get(comp)
             if iface is None or var not in iface.variables or \
                     iface.variables[var].type != "Real":
-                add(f"traces.signals[{i}]", f"{s!r} is not a Real variable of the base scenario")
+                add(f"traces.signals[{i}]", f"{s!r} is not a Real variable of the base scenario "
+                                            "(nor error.<metric> / cross_track.<metric>)")
     ratio = c.traces.every / v0.step
     steps = round(ratio)
     if steps < 1 or abs(ratio - steps) > 1e-9 * max(1.0, ratio):
@@ -745,7 +762,8 @@ def _with_outputs(v: VariantPlan, signals: tuple[str, ...]) -> VariantPlan:
     """Record only what the metrics and traces read: less memory, fewer values per step."""
     from dataclasses import replace
 
-    need = list(dict.fromkeys(_metric_signals(v.metrics) + list(signals)))
+    raw = [s for s in signals if not s.startswith(DERIVED_TRACES)]
+    need = list(dict.fromkeys(_metric_signals(v.metrics) + raw))
     outputs = []
     for s in need:
         comp, _, var = s.partition(".")

@@ -155,19 +155,38 @@ class WorkerState:
             shim = SimpleNamespace(metrics=v.metrics, reference_result=None, source=None)
             m = compute_metrics(shim, result)
             row["metrics"] = [metric_value(m, name) for name in plan.metric_names]
-        row["trace"] = self._trace(result)
+        row["trace"] = self._trace(result, v.metrics)
         if keep_result:
             row["result"] = {"columns": list(result.columns),
                              "table": np.column_stack([result.times, result.values]).tolist()}
 
-    def _trace(self, result) -> dict | None:
+    def _trace(self, result, metrics) -> dict | None:
         plan = self.plan
         if not plan.trace_signals or result.n_rows == 0:
             return None
         idx = np.arange(0, result.n_rows, plan.trace_every_steps)
         out = {"t": result.times[idx].tolist()}
+        derived = self._derived(result, idx, metrics)
         for s in plan.trace_signals:
-            out[s] = result.column(s)[idx].tolist()
+            out[s] = derived[s] if s in derived else result.column(s)[idx].tolist()
+        return out
+
+    def _derived(self, result, idx, m) -> dict[str, list[float]]:
+        """The error and cross-track signals as analysis.metrics defines them."""
+        from remus_cosim.analysis.metrics import cross_track, error_signal
+
+        col, t = result.column, result.times
+        out = {}
+        for e in m.errors:
+            if f"error.{e.name}" in self.plan.trace_signals:
+                desired = [col(d) if isinstance(d, str) else np.full_like(t, d)
+                           for d in e.desired]
+                err = error_signal([col(a) for a in e.actual], desired, e.angle)
+                out[f"error.{e.name}"] = err[idx].tolist()
+        for c in m.circles:
+            if f"cross_track.{c.name}" in self.plan.trace_signals:
+                ct = cross_track(col(c.x), col(c.y), c.centre, c.radius)
+                out[f"cross_track.{c.name}"] = ct[idx].tolist()
         return out
 
 

@@ -90,6 +90,8 @@ BAD = [
      "uncertainty[0].component", "unknown component 'hull'"),
     ("traces off the grid", _edit("every = 0.5", "every = 0.015"), "traces.every",
      "not a whole multiple of the step"),
+    ("trace of an unknown metric", _edit("every = 0.5", 'every = 0.5\nsignals = ["error.pitch"]'),
+     "traces.signals[0]", "the base scenario's metrics give error.depth, error.heading"),
     ("missing base", _edit('base = "remus6dof_depth_heading_gauss_markov"',
                            'base = "no_such_scenario.toml"'), "base", "not found"),
     ("base and function", _edit('set = [', 'function = "math:sin"\nset = ['), "base",

@@ -62,6 +62,30 @@ def test_reused_instances_give_the_runs_of_fresh_ones(fmu_dir, tmp_path):
     assert np.isfinite(alone["metrics"]).all()
 
 
+def test_error_traces_are_the_metric_signals(fmu_dir, tmp_path):
+    """error.<name> is analysis.metrics' error signal: a heading error wraps, a depth error
+    does not. The vehicle starts at psi = 6 rad with psi_d = 0: wrapped 0.283 rad, not 6."""
+    text = SHORT.format(runs=1, sampler="random").replace(
+        'set = ["simulation.stop=4.0"]',
+        'set = ["simulation.stop=4.0", "plant.eta0=[0, 0, 5, 0, 0, 6.0]"]').replace(
+        "every = 0.5", 'every = 0.5\nsignals = ["error.heading", "plant.eta[6]", '
+                       '"reference.eta_d[6]", "error.depth", "plant.eta[3]", '
+                       '"reference.eta_d[3]"]')
+    plan = load_campaign(write_campaign(tmp_path, text), fmu_dir=fmu_dir)
+    state = WorkerState(plan, dict(plan.fmu_paths))
+    try:
+        tr = state.run_pair(0, 0)["trace"]
+    finally:
+        state.close()
+    psi, psi_d = np.array(tr["plant.eta[6]"]), np.array(tr["reference.eta_d[6]"])
+    assert psi[0] == 6.0 and psi_d[0] == 0.0
+    assert tr["error.heading"][0] == pytest.approx(2 * np.pi - 6.0, abs=1e-12)
+    wrapped = np.abs(np.angle(np.exp(1j * (psi_d - psi))))
+    np.testing.assert_allclose(tr["error.heading"], wrapped, rtol=0, atol=1e-12)
+    z, z_d = np.array(tr["plant.eta[3]"]), np.array(tr["reference.eta_d[3]"])
+    np.testing.assert_array_equal(tr["error.depth"], np.abs(z_d - z))
+
+
 def test_results_files_and_their_content(reference):
     runs = pq.read_table(reference / "runs.parquet")
     assert runs.num_rows == 12
@@ -76,6 +100,9 @@ def test_results_files_and_their_content(reference):
     assert speed[0::2] == speed[1::2]
     traces = pq.read_table(reference / "traces.parquet")
     assert traces.num_rows == 12 * 9  # t = 0, 0.5, ..., 4.0
+    # default traces: the metrics' error signals, then what the settling metrics watch
+    assert traces.column_names == ["run", "variant", "t", "error.depth", "error.heading",
+                                   "plant.eta[3]", "plant.eta[6]"]
     summary = json.loads((reference / "summary.json").read_text())
     pair = summary["pairs"][0]
     assert (pair["a"], pair["b"]) == ("RbfSmcController", "PidController")
