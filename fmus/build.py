@@ -354,9 +354,20 @@ def _checks(glibc: str, glibcxx: str, pre: str) -> str:
         ""])
 
 
+NATIVE_HOST_HTML = """<h2>What the host needs</h2>
+<p>Nothing but the platform's C runtime and libm: the model is C99, compiled into
+<code>binaries/</code>; Linux binaries need glibc 2.17 or later. <code>sources/</code> holds
+every file a tool needs to build it for another platform (listed in the modelDescription's
+SourceFiles).</p>"""
+
+
 def documentation_html(cls: type, needs: dict[str, str] | None = None,
-                       win64: bool = False) -> str:
-    """documentation/index.html: description, what the host needs, equations, port table."""
+                       win64: bool = False, kind: str = "python") -> str:
+    """documentation/index.html: description, what the host needs, equations, port table.
+
+    ``kind`` "python" (pythonfmu) or "native" (C, fmus/native): what the text says of the
+    build and of the host's needs.
+    """
     rows = []
     for vr, p in enumerate(cls.PORTS):
         rng = ""
@@ -371,6 +382,14 @@ def documentation_html(cls: type, needs: dict[str, str] | None = None,
         "name", "value reference", "causality", "variability", "type", "unit", "start",
         "range", "description"))
     name = cls.__name__
+    if kind == "native":
+        built_by = ("FMI 2.0 co-simulation FMU built by remus-cosim from its C sources "
+                    "(sources/, the native kind).")
+        host_part = NATIVE_HOST_HTML
+    else:
+        built_by = (f"FMI 2.0 co-simulation FMU built by remus-cosim with pythonfmu "
+                    f"{pythonfmu.__version__}.")
+        host_part = host_requirements_html(name, needs or {}, win64)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{name}</title>
 <style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}
@@ -378,7 +397,7 @@ table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:2px 6px;fo
 code,pre{{background:#f4f4f4}}</style></head><body>
 <h1>{name}</h1>
 <p>{html.escape(cls.MODEL_DESCRIPTION)}</p>
-<p>FMI 2.0 co-simulation FMU built by remus-cosim with pythonfmu {pythonfmu.__version__}.
+<p>{built_by}
 Conventions: SI units and radians;
 NED earth frame; body axes x forward, y starboard, z down;
 eta = [x, y, z, phi, theta, psi], nu = [u, v, w, p, q, r], tau = [X, Y, Z, K, M, N].
@@ -387,7 +406,7 @@ Outputs are computed in doStep from the inputs held over the step (no direct
 feedthrough); the initial outputs are available after fmi2ExitInitializationMode.
 A parameter with named items (type Integer, range 1..n) takes the item's number;
 the items are listed in its description.</p>
-{host_requirements_html(name, needs or {}, win64)}
+{host_part}
 <h2>Equations</h2>
 {cls.DOC_EQUATIONS}
 <h2>Ports</h2>

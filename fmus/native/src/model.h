@@ -42,6 +42,7 @@ typedef struct HostCallbacks HostCallbacks;
 
 typedef struct Instance {
     /* framework-owned */
+    unsigned int magic;  /* INSTANCE_MAGIC while the instance lives */
     const HostCallbacks *host;
     char instance_name[128];
     int logging_on;
@@ -83,8 +84,8 @@ void fmu_log_discard(Instance *inst, const char *fmt, ...)
  * so every importer's way of forming communication times lands on the same grid point. */
 double grid_time(double t);
 
-/* The Python kind's repr of a float, for messages: the shortest text that reads back exactly
- * (%.17g trimmed). buf must hold 32 chars. */
+/* The Python kind's repr of a float, for messages: the shortest text that reads back exactly,
+ * with ".0" on whole numbers. buf must hold 32 chars. */
 const char *fmt_real(char *buf, double x);
 
 #endif
