@@ -23,12 +23,10 @@ import ast
 import hashlib
 import html
 import importlib
-import os
 import re
 import struct
 import sys
 import tempfile
-import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -521,64 +519,13 @@ def build_all(out_dir: Path | str, only: list[str] | None = None,
     return [build_fmu(n, out_dir, src_root, win64=win64) for n in names]
 
 
-# ------------------------------------------------------------------ the FMU cache
-def fmu_cache_root() -> Path:
-    """Where ``remus-cosim run`` keeps the FMUs it builds on demand.
-
-    ``REMUS_COSIM_FMU_CACHE`` if set, else ``$XDG_CACHE_HOME/remus-cosim/fmus``
-    (``~/.cache/remus-cosim/fmus``).
-    """
-    env = os.environ.get("REMUS_COSIM_FMU_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "remus-cosim" / "fmus"
-
-
 def sources_digest(src_root: Path | str = ROOT) -> str:
-    """One hash over what goes into every FMU (each model's source hash, see source_hash)."""
+    """One hash over what goes into every python-kind FMU (each model's source hash)."""
     h = hashlib.sha256()
     for name in available_models(Path(src_root)):
         spec = MODELS[name]
         h.update(f"{name}={source_hash(spec, _bundle_files(spec, Path(src_root)))}\0".encode())
     return h.hexdigest()[:12]
-
-
-def cached_fmus(models: list[str], say=None, src_root: Path | str = ROOT) -> Path:
-    """The cache folder of these sources, with ``models`` built into it if missing.
-
-    Keyed by :func:`sources_digest`: a change of any bundled source gives a new
-    folder, so a cached FMU is never stale. ``say(line)`` is told what is built.
-    """
-    unknown = [m for m in models if m not in MODELS]
-    if unknown:
-        raise BuildError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(MODELS)}")
-    folder = fmu_cache_root() / sources_digest(src_root)
-    missing = [m for m in dict.fromkeys(models) if not (folder / f"{m}.fmu").is_file()]
-    if missing and say is not None:
-        say(f"building {', '.join(missing)} into the FMU cache {folder} (its name is the hash "
-            "of the FMU sources: built once per source version)")
-    for m in missing:
-        build_fmu(m, folder, src_root)  # writes <m>.fmu.part, then renames: safe to share
-    return folder
-
-
-def cli_build(args) -> int:
-    """``remus-cosim build --out DIR [--only NAMES]``: exit status 0, or 2 with a message."""
-    t0 = time.perf_counter()
-    try:
-        paths = build_all(args.out, args.only, win64=getattr(args, "win64", False))
-    except BuildError as exc:
-        print(f"remus-cosim build: {exc}", file=sys.stderr)
-        return 2
-    for p in paths:
-        print(p)
-    missing = [n for n in MODELS if n not in [p.stem for p in paths]]
-    note = f" (not built: {', '.join(missing)})" if missing and not args.only else ""
-    print(f"built {len(paths)} FMUs in {time.perf_counter() - t0:.2f} s{note}", file=sys.stderr)
-    return 0
-
-
 
 
 # ------------------------------------------------------------------ markdown port tables
@@ -625,15 +572,14 @@ def update_ports_doc(path: Path = FMUS_DOC) -> None:
     path.write_text(text)
 
 
-__all__ = ["MODELS", "BuildError", "build_fmu", "build_all", "cli_build", "ports_markdown",
+__all__ = ["MODELS", "BuildError", "build_fmu", "build_all", "ports_markdown",
            "rewrite_imports"]
 
 if __name__ == "__main__":  # pragma: no cover
-    from types import SimpleNamespace
-
     if sys.argv[1:] == ["--ports-doc"]:
         update_ports_doc()
         print(FMUS_DOC)
         sys.exit(0)
-    sys.exit(cli_build(SimpleNamespace(out=sys.argv[1] if len(sys.argv) > 1 else "build/fmus",
-                                       only=sys.argv[2:] or None)))
+    out = sys.argv[1] if len(sys.argv) > 1 else "build/fmus"
+    for path in build_all(out, sys.argv[2:] or None):
+        print(path)

@@ -396,19 +396,20 @@ def _err(msg: str) -> None:
     print(msg, file=sys.stderr)
 
 
-def load_or_report(path: str, fmu_dir: str | None, runs: int | None = None
-                   ) -> CampaignPlan | None:
+def load_or_report(path: str, fmu_dir: str | None, runs: int | None = None,
+                   kind: str | None = None) -> CampaignPlan | None:
     """The plan, or None after printing every problem. Without ``fmu_dir``, the FMUs
-    come from the FMU cache (built there once per source version, saying so)."""
+    come from the FMU cache of ``kind`` (built there once per source version, saying so)."""
     from remus_cosim.scenarios.schema import ScenarioError
 
     try:
         if fmu_dir is None:
-            from remus_cosim.fmus.build import MODELS, available_models, cached_fmus
+            from remus_cosim.fmus.build import MODELS, available_models
+            from remus_cosim.fmus.kinds import cached_fmus
 
             # every model: the variants may name any of them
             fmu_dir = str(cached_fmus([m for m in MODELS if m in available_models()],
-                                      say=_err))
+                                      say=_err, kind=kind))
         return load_campaign(path, fmu_dir=fmu_dir, runs=runs)
     except ScenarioError as e:
         for p in e.problems:
@@ -432,7 +433,7 @@ def cli_campaign(args) -> int:
     if args.workers is not None and args.workers < 1:
         _err(f"--workers {args.workers}: must be at least 1")
         return EXIT_USER_ERROR
-    plan = load_or_report(str(path), args.fmu_dir, args.runs)
+    plan = load_or_report(str(path), args.fmu_dir, args.runs, getattr(args, "fmu_kind", None))
     if plan is None:
         return EXIT_USER_ERROR
     try:
@@ -476,7 +477,7 @@ def _print_headline(out: Path) -> None:
 
 
 def cli_validate_campaign(args) -> int:
-    plan = load_or_report(args.scenario, args.fmu_dir)
+    plan = load_or_report(args.scenario, args.fmu_dir, kind=getattr(args, "fmu_kind", None))
     if plan is None:
         return EXIT_USER_ERROR
     n = len(plan.labels)

@@ -15,7 +15,7 @@ import sys
 # argparse namespace and returns an exit status.
 _NS = "remus_cosim."
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
-    "build": (_NS + "fmus.build", "cli_build", "build every FMU into a folder"),
+    "build": (_NS + "fmus.kinds", "cli_build", "build every FMU (both kinds) into a folder"),
     "run": (_NS + "runner.run", "cli_run", "run a scenario; write results, metrics and plots"),
     "validate": (_NS + "runner.run", "cli_validate", "check a scenario file, list every problem"),
     "info": (_NS + "runner.run", "cli_info", "print an FMU's interface"),
@@ -28,6 +28,9 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
 }
 
 
+FMU_KIND_HELP = ("which kind of the FMUs the FMU cache holds: native (C, needs nothing from the "
+                 "host; the default) or python (pythonfmu); a model without a native build "
+                 "here runs as python, said in one line")
 FMU_DIR_HELP = ("folder with the FMUs the scenario names, relative to the current folder "
                 "(default: the FMU cache, where the FMUs are built from this installation's "
                 "sources when first needed; REMUS_COSIM_FMU_CACHE moves it)")
@@ -37,6 +40,10 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
     if name == "build":
         p.add_argument("--out", default="build/fmus", help="folder for the .fmu files")
         p.add_argument("--only", nargs="*", help="build only these FMUs (model names)")
+        p.add_argument("--kind", choices=("native", "python", "both"), default="both",
+                       help="which kinds to build (default both: <out>/native, <out>/python)")
+        p.add_argument("--cc", default=None,
+                       help="C compiler for the native kind (default: python -m ziglang cc)")
         p.add_argument("--win64", action="store_true",
                        help="also ship pythonfmu's Windows runtime (untested; Linux only "
                             "by default)")
@@ -46,6 +53,8 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
                             "(default: paper_steering)")
         p.add_argument("--out", required=True, help="result folder")
         p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+        p.add_argument("--fmu-kind", choices=("native", "python"), default=None,
+                       help=FMU_KIND_HELP)
         p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE",
                        help="override a parameter or start value (repeatable)")
         p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
@@ -56,14 +65,20 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("scenario", help="scenario or campaign TOML file, or the name of a "
                                         "shipped scenario")
         p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+        p.add_argument("--fmu-kind", choices=("native", "python"), default=None,
+                       help=FMU_KIND_HELP)
         p.add_argument("--set", action="append", default=[], metavar="COMP.VAR=VALUE")
     elif name == "info":
         p.add_argument("fmu", help="an .fmu file or a model name in --fmu-dir")
         p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+        p.add_argument("--fmu-kind", choices=("native", "python"), default=None,
+                       help=FMU_KIND_HELP)
     elif name == "export-ssp":
         p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
         p.add_argument("--out", required=True, help="the .ssp file to write")
         p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+        p.add_argument("--fmu-kind", choices=("native", "python"), default=None,
+                       help=FMU_KIND_HELP)
     elif name == "plot":
         p.add_argument("result_dir")
     elif name == "report":
@@ -75,6 +90,8 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("campaign", help="campaign TOML file, or the name of a shipped campaign")
         p.add_argument("--out", required=True, help="result folder")
         p.add_argument("--fmu-dir", default=None, help=FMU_DIR_HELP)
+        p.add_argument("--fmu-kind", choices=("native", "python"), default=None,
+                       help=FMU_KIND_HELP)
         p.add_argument("--workers", type=int,
                        help="worker processes (default: the cores; with --scheduler local, "
                             "the LocalCluster's workers)")
@@ -93,9 +110,11 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--no-report", action="store_true", help="skip figures and HTML")
         p.add_argument("--quiet", action="store_true", help="no progress output")
     elif name == "bench":
-        p.add_argument("--fmu-dir", default="build/fmus",
+        p.add_argument("--fmu-dir", default=None,
                        help="folder with the built FMUs, relative to the current folder "
-                            "(default: build/fmus)")
+                            "(default: the FMU cache of --fmu-kind)")
+        p.add_argument("--fmu-kind", choices=("native", "python"), default=None,
+                       help=FMU_KIND_HELP)
         p.add_argument("--what", nargs="*",
                        help="which benchmarks: compare libcosim overhead growth memory "
                             "profile campaign all (default: all but profile and campaign)")

@@ -379,7 +379,7 @@ def cli_export_ssp(args) -> int:
 
     try:
         if args.fmu_dir is None:
-            args.fmu_dir = default_fmu_dir(args.scenario)
+            args.fmu_dir = default_fmu_dir(args.scenario, kind=getattr(args, "fmu_kind", None))
         scenario = load_scenario(args.scenario, fmu_dir=args.fmu_dir)
     except ScenarioError as e:
         print(e, file=sys.stderr)

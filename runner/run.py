@@ -202,18 +202,20 @@ def _say(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def default_fmu_dir(scenario: str | Path, overrides=()) -> Path:
-    """Without ``--fmu-dir``: the FMU cache, with the FMUs the scenario names built into it.
+def default_fmu_dir(scenario: str | Path, overrides=(), kind: str | None = None) -> Path:
+    """Without ``--fmu-dir``: the FMU cache of ``kind`` (default native), with the FMUs the
+    scenario names built into it.
 
     Raises ScenarioError for a scenario that does not parse (its problems).
     """
-    from remus_cosim.fmus.build import MODELS, cached_fmus
+    from remus_cosim.fmus.build import MODELS
+    from remus_cosim.fmus.kinds import cached_fmus
 
     sc = load_scenario(scenario, overrides=overrides, bind=False)
     # model names only (a path is the user's FMU); an unknown name is the checker's to report
     named = [c.fmu for c in sc.components.values()
              if "/" not in c.fmu and not c.fmu.endswith(".fmu") and c.fmu in MODELS]
-    return cached_fmus(named, say=_say)
+    return cached_fmus(named, say=_say, kind=kind)
 
 
 def _load(args) -> Scenario | None:
@@ -225,7 +227,8 @@ def _load(args) -> Scenario | None:
         return None
     try:
         if args.fmu_dir is None:
-            args.fmu_dir = default_fmu_dir(args.scenario, args.set)
+            args.fmu_dir = default_fmu_dir(args.scenario, args.set,
+                                           getattr(args, "fmu_kind", None))
         return load_scenario(args.scenario, overrides=args.set, fmu_dir=args.fmu_dir)
     except ScenarioError as e:
         n = len(e.problems)
@@ -364,13 +367,14 @@ def cli_validate(args) -> int:
 
 def cli_info(args) -> int:
     if args.fmu_dir is None and "/" not in args.fmu and not args.fmu.endswith(".fmu"):
-        from remus_cosim.fmus.build import MODELS, cached_fmus
+        from remus_cosim.fmus.build import MODELS
+        from remus_cosim.fmus.kinds import cached_fmus
 
         if args.fmu not in MODELS:
             _err(f"{args.fmu}: not an FMU of this project; known: {', '.join(MODELS)} "
                  "(or give a path to an .fmu)")
             return EXIT_USER_ERROR
-        args.fmu_dir = cached_fmus([args.fmu], say=_say)
+        args.fmu_dir = cached_fmus([args.fmu], say=_say, kind=getattr(args, "fmu_kind", None))
     p = resolve_fmu(args.fmu, Path("."), args.fmu_dir)
     if not p.exists():
         _err(f"{args.fmu}: FMU not found at {p}")
@@ -380,8 +384,10 @@ def cli_info(args) -> int:
     except Exception as e:
         _err(f"{p}: cannot read the modelDescription: {e}")
         return EXIT_USER_ERROR
-    print(f"{iface.model_name}  (FMI {iface.fmi_version}, GUID {iface.guid}, "
-          f"{iface.generation_tool or 'unknown tool'})")
+    from remus_cosim.fmus.kinds import fmu_kind_of
+
+    print(f"{iface.model_name}  ({fmu_kind_of(p)} kind, FMI {iface.fmi_version}, GUID "
+          f"{iface.guid}, {iface.generation_tool or 'unknown tool'})")
     print(f"{p}")
     for caus in ("parameter", "input", "output"):
         names = iface.names(caus)

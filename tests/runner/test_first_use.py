@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from remus_cosim.fmus.build import ROOT, cached_fmus, fmu_cache_root, sources_digest
+from remus_cosim.fmus.build import ROOT, sources_digest
+from remus_cosim.fmus.kinds import cache_folder, cached_fmus, fmu_cache_root, fmu_kind_of
 from remus_cosim.fmus.testing import built_fmus
 from remus_cosim.runner.cli import main
 
@@ -21,12 +22,12 @@ def test_run_without_fmu_dir_builds_what_it_needs_into_the_cache(tmp_path, monke
     monkeypatch.setenv("REMUS_COSIM_FMU_CACHE", str(tmp_path / "cache"))
     monkeypatch.chdir(tmp_path)  # no build/fmus here: the old default would fail
     args = ["run", "paper_diving", "--out", "out", "--quiet", "--no-plots",
-            "--set", "simulation.stop=1.0"]
+            "--set", "simulation.stop=1.0", "--fmu-kind", "python"]
     assert main(args) == 0
     err = capsys.readouterr().err
     folder = tmp_path / "cache" / sources_digest()
     assert fmu_cache_root() == tmp_path / "cache"
-    assert (f"building RemusPlant, RbfSmcController into the FMU cache {folder} "
+    assert (f"building RemusPlant, RbfSmcController (python kind) into the FMU cache {folder} "
             "(its name is the hash of the FMU sources") in err
     assert sorted(p.name for p in folder.iterdir()) == ["RbfSmcController.fmu", "RemusPlant.fmu"]
     assert (tmp_path / "out" / "results.csv").is_file()
@@ -42,9 +43,19 @@ def test_the_cache_key_follows_the_sources(source_copy, tmp_path, monkeypatch):
     f.write_text(f.read_text() + "\n# changed\n")
     assert sources_digest(source_copy) != before
     said = []
-    folder = cached_fmus(["OceanCurrent"], say=said.append, src_root=source_copy)
+    folder = cached_fmus(["OceanCurrent"], say=said.append, src_root=source_copy, kind="python")
     assert folder.name == sources_digest(source_copy) and (folder / "OceanCurrent.fmu").is_file()
     assert len(said) == 1 and "building OceanCurrent" in said[0]
+
+
+def test_the_default_kind_is_native_in_its_own_cache_folder(tmp_path, monkeypatch):
+    monkeypatch.setenv("REMUS_COSIM_FMU_CACHE", str(tmp_path / "cache"))
+    said = []
+    folder = cached_fmus(["OceanCurrent"], say=said.append)
+    assert folder == cache_folder("native") and folder.name.startswith("native-")
+    assert folder != cache_folder("python")
+    assert fmu_kind_of(folder / "OceanCurrent.fmu") == "native"
+    assert len(said) == 1 and "building OceanCurrent (native kind)" in said[0]
 
 
 def test_help_says_where_fmu_dir_is_and_what_the_default_is(capsys):
@@ -92,9 +103,12 @@ def test_info_says_what_a_placeholder_and_a_choice_mean(fmu_dir, capsys):
 
 def test_info_without_fmu_dir_uses_the_cache(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("REMUS_COSIM_FMU_CACHE", str(tmp_path / "cache"))
-    assert main(["info", "Reference"]) == 0
+    assert main(["info", "Reference", "--fmu-kind", "python"]) == 0
     cap = capsys.readouterr()
-    assert "building Reference into the FMU cache" in cap.err
+    assert "building Reference (python kind) into the FMU cache" in cap.err
     assert str(tmp_path / "cache" / sources_digest() / "Reference.fmu") in cap.out
+    assert cap.out.startswith("Reference  (python kind, FMI 2.0")
+    assert main(["info", "OceanCurrent"]) == 0  # the default kind
+    assert capsys.readouterr().out.startswith("OceanCurrent  (native kind, FMI 2.0")
     assert main(["info", "NoSuchFmu"]) == 2
     assert "not an FMU of this project; known: " in capsys.readouterr().err

@@ -1,0 +1,140 @@
+"""The two kinds of every FMU, the FMU cache that holds them, and the `build` command.
+
+- ``native`` (the default): the model in C99 (fmus/native), needing nothing from its host;
+- ``python``: the pythonfmu FMU (fmus/build), needing CPython >= 3.11 with numpy in the host.
+
+Both have the same model name, variables, value references and numbers (tests/fmus/native).
+A model with no native build here (no native kind in this source tree, or no C compiler)
+runs as the python kind; the cache says so in one line.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from .build import MODELS, ROOT, BuildError, available_models, build_all, build_fmu, sources_digest
+
+KINDS = ("native", "python")
+DEFAULT_KIND = "native"
+
+
+def fmu_cache_root() -> Path:
+    """Where ``remus-cosim run`` keeps the FMUs it builds on demand.
+
+    ``REMUS_COSIM_FMU_CACHE`` if set, else ``$XDG_CACHE_HOME/remus-cosim/fmus``
+    (``~/.cache/remus-cosim/fmus``).
+    """
+    env = os.environ.get("REMUS_COSIM_FMU_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "remus-cosim" / "fmus"
+
+
+def native_unavailable(model: str, cc: str | None = None) -> str | None:
+    """None if ``model`` can be built as the native kind here; else why not (one line)."""
+    from .native.build import compiler_available, native_models
+
+    if model not in native_models():
+        return f"{model} has no native kind in this source tree"
+    return compiler_available(cc)
+
+
+def cache_folder(kind: str = DEFAULT_KIND, src_root: Path | str = ROOT) -> Path:
+    """The cache folder of these sources and this kind (its name is the sources' hash)."""
+    if kind == "python":
+        return fmu_cache_root() / sources_digest(src_root)
+    from .native.build import native_digest
+
+    return fmu_cache_root() / f"native-{native_digest()}"
+
+
+def cached_fmus(models: list[str], say=None, src_root: Path | str = ROOT,
+                kind: str | None = None) -> Path:
+    """The cache folder of these sources and ``kind``, with ``models`` built into it if missing.
+
+    Keyed by the hash of the sources, so a cached FMU is never stale. ``say(line)`` is told
+    what is built, and which models fall back to the python kind (a native folder then holds
+    that model's python-kind FMU, so one folder serves the whole scenario).
+    """
+    kind = kind or DEFAULT_KIND
+    if kind not in KINDS:
+        raise BuildError(f"unknown FMU kind {kind!r}; kinds: {', '.join(KINDS)}")
+    unknown = [m for m in models if m not in MODELS]
+    if unknown:
+        raise BuildError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(MODELS)}")
+    folder = cache_folder(kind, src_root)
+    missing = [m for m in dict.fromkeys(models) if not (folder / f"{m}.fmu").is_file()]
+    if missing and say is not None:
+        say(f"building {', '.join(missing)} ({kind} kind) into the FMU cache {folder} (its name "
+            "is the hash of the FMU sources: built once per source version)")
+    for m in missing:  # each build writes <m>.fmu.<pid>.part, then renames: safe to share
+        why = native_unavailable(m) if kind == "native" else None
+        if kind == "python" or why is not None:
+            if why is not None and say is not None:
+                say(f"{m}: python kind ({why})")
+            build_fmu(m, folder, src_root)
+        else:
+            from .native.build import build_native_fmu
+
+            build_native_fmu(m, folder)
+    return folder
+
+
+def fmu_kind_of(path: Path | str) -> str:
+    """``native`` or ``python``: which kind the FMU file at ``path`` is (from its description)."""
+    from .ports import model_description_bytes
+
+    xml = model_description_bytes(path)
+    return "native" if b"(native C)" in xml else "python"
+
+
+def cli_build(args) -> int:
+    """``remus-cosim build --out DIR [--kind K] [--only NAMES]``: status 0, or 2 with a message.
+
+    ``--kind both`` (the default) writes DIR/native and DIR/python; one kind writes DIR.
+    """
+    t0 = time.perf_counter()
+    kinds = KINDS if args.kind == "both" else (args.kind,)
+    out = Path(args.out)
+    names = list(args.only) if args.only else available_models()
+    unknown = [n for n in names if n not in MODELS]
+    if unknown:
+        print(f"remus-cosim build: unknown FMU(s) {', '.join(unknown)}; known: "
+              f"{', '.join(MODELS)}", file=sys.stderr)
+        return 2
+    paths = []
+    try:
+        for kind in kinds:
+            folder = out / kind if len(kinds) > 1 else out
+            if kind == "python":
+                paths += build_all(folder, names, win64=getattr(args, "win64", False))
+                continue
+            from .native.build import build_native_fmu
+
+            for n in names:
+                why = native_unavailable(n, args.cc)
+                if why is not None:
+                    print(f"{n}: python kind in {folder} ({why})", file=sys.stderr)
+                    paths.append(build_fmu(n, folder))
+                else:
+                    paths.append(build_native_fmu(n, folder, cc=args.cc))
+    except BuildError as exc:
+        print(f"remus-cosim build: {exc}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    missing = [n for n in MODELS if n not in names]
+    note = f" (not built: {', '.join(missing)})" if missing and not args.only else ""
+    print(f"built {len(paths)} FMUs in {time.perf_counter() - t0:.2f} s{note}", file=sys.stderr)
+    return 0
+
+
+def copy_kind(src: Path, dst: Path) -> None:
+    """Copy one built FMU (the bench and the tests mix kinds by folder)."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, dst)
