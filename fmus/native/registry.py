@@ -23,6 +23,10 @@ class NativeModel:
     generate: dict[str, Callable[[], str]] = field(default_factory=dict)
 
 
+# the controllers' shared front end (controller/api.py, allocation.py, the depth loop)
+CONTROLLER_SHARED = ("controller_common.c", "controller_common.h", "controller_types.h")
+
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "PidController": NativeModel("pid_controller", shared=CONTROLLER_SHARED),
 }

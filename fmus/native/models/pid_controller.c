@@ -98,10 +98,11 @@ int model_step(Instance *inst, double t, double h)
           isfinite(r.z_depth))) {
         char bt[32], b[6][32];
         int k;
+        fmt_real(bt, t);
         for (k = 0; k < 6; k++) fmt_real(b[k], r.out.tau[k]);
-        fmu_log_discard(inst, "controller output or state became non-finite at t = %s: "
-                        "tau = [%s, %s, %s, %s, %s, %s]", fmt_real(bt, t), b[0], b[1], b[2],
-                        b[3], b[4], b[5]);
+        fmu_log_discard(inst, "step at t = %s discarded: controller output or state became "
+                        "non-finite at t = %s: tau = [%s, %s, %s, %s, %s, %s]", bt, bt, b[0],
+                        b[1], b[2], b[3], b[4], b[5]);
         return MODEL_DISCARD;
     }
     memcpy(st->z, r.z, sizeof st->z);

@@ -8,6 +8,9 @@
 
 static const double CTRL_PI = 3.141592653589793; /* math.pi */
 
+/* the Python kind's prefix of a parameter problem found at fmi2ExitInitializationMode */
+#define INIT_FAILED "initialization failed: "
+
 /* ---- numpy / Python scalar semantics ---------------------------------------------------- */
 
 double ctrl_clip(double x, double lo, double hi)
@@ -110,8 +113,8 @@ int ctrl_per_dof(Instance *inst, const CtrlConfig *cfg, const double *v6, const 
         if (x == sentinel) {
             out[k] = preset[k];
         } else if (x < 0.0) {
-            fmu_log_error(inst, "parameter %s[%d] = %s is negative (use %s for the mode preset)",
-                          name, i + 1, fmt_real(b1, x), fmt_real(b2, sentinel));
+            fmu_log_error(inst, INIT_FAILED "parameter %s[%d] = %s is negative (use %s for the "
+                          "mode preset)", name, i + 1, fmt_real(b1, x), fmt_real(b2, sentinel));
             return MODEL_ERROR;
         } else {
             out[k] = x;
@@ -133,8 +136,8 @@ int ctrl_e_max(Instance *inst, const CtrlConfig *cfg, const double *v6, const do
         } else if (x == 0.0) {
             out[k] = INFINITY;
         } else if (x < 0.0) {
-            fmu_log_error(inst, "parameter e_max[%d] = %s is negative (-1: preset, 0: no clip)",
-                          i + 1, fmt_real(b1, x));
+            fmu_log_error(inst, INIT_FAILED "parameter e_max[%d] = %s is negative "
+                          "(-1: preset, 0: no clip)", i + 1, fmt_real(b1, x));
             return MODEL_ERROR;
         } else {
             out[k] = x;
@@ -149,9 +152,9 @@ int ctrl_check_alloc(Instance *inst, const CtrlAlloc *a)
 {
     char b1[32], b2[32];
     if (!(a->N_uudr < 0.0 && a->M_uuds < 0.0)) {
-        fmu_log_error(inst, "AllocationParams: the project convention needs N_uudr < 0 and "
-                      "M_uuds < 0 (got N_uudr=%s, M_uuds=%s)", fmt_real(b1, a->N_uudr),
-                      fmt_real(b2, a->M_uuds));
+        fmu_log_error(inst, INIT_FAILED "AllocationParams: the project convention needs "
+                      "N_uudr < 0 and M_uuds < 0 (got N_uudr=%s, M_uuds=%s)",
+                      fmt_real(b1, a->N_uudr), fmt_real(b2, a->M_uuds));
         return MODEL_ERROR;
     }
     {
@@ -160,15 +163,15 @@ int ctrl_check_alloc(Instance *inst, const CtrlAlloc *a)
         int k;
         for (k = 0; k < 4; k++) {
             if (!(vals[k] > 0.0)) {
-                fmu_log_error(inst, "AllocationParams.%s must be positive, got %s", names[k],
-                              fmt_real(b1, vals[k]));
+                fmu_log_error(inst, INIT_FAILED "AllocationParams.%s must be positive, got %s",
+                              names[k], fmt_real(b1, vals[k]));
                 return MODEL_ERROR;
             }
         }
     }
     if (!(a->rpm_min < a->rpm_max)) {
-        fmu_log_error(inst, "AllocationParams: rpm_min (%s) must be below rpm_max (%s)",
-                      fmt_real(b1, a->rpm_min), fmt_real(b2, a->rpm_max));
+        fmu_log_error(inst, INIT_FAILED "AllocationParams: rpm_min (%s) must be below "
+                      "rpm_max (%s)", fmt_real(b1, a->rpm_min), fmt_real(b2, a->rpm_max));
         return MODEL_ERROR;
     }
     return MODEL_OK;
@@ -178,17 +181,18 @@ int ctrl_check_depth(Instance *inst, const CtrlDepthLoop *d)
 {
     char b1[32];
     if (!(isfinite(d->lookahead) && d->lookahead > 0.0)) {
-        fmu_log_error(inst, "DepthToPitch.lookahead must be a positive number, got %s",
-                      fmt_real(b1, d->lookahead));
+        fmu_log_error(inst, INIT_FAILED "DepthToPitch.lookahead must be a positive number, "
+                      "got %s", fmt_real(b1, d->lookahead));
         return MODEL_ERROR;
     }
     if (!(isfinite(d->theta_max) && d->theta_max > 0.0)) {
-        fmu_log_error(inst, "DepthToPitch.theta_max must be a positive number, got %s",
-                      fmt_real(b1, d->theta_max));
+        fmu_log_error(inst, INIT_FAILED "DepthToPitch.theta_max must be a positive number, "
+                      "got %s", fmt_real(b1, d->theta_max));
         return MODEL_ERROR;
     }
     if (!(isfinite(d->ki) && d->ki >= 0.0)) {
-        fmu_log_error(inst, "DepthToPitch.ki must be >= 0, got %s", fmt_real(b1, d->ki));
+        fmu_log_error(inst, INIT_FAILED "DepthToPitch.ki must be >= 0, got %s",
+                      fmt_real(b1, d->ki));
         return MODEL_ERROR;
     }
     return MODEL_OK;

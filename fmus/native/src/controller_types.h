@@ -31,7 +31,7 @@ typedef struct {
     int water;                 /* surge_speed = water (auv_6dof): u = the input u_water */
     int freeze;                /* freeze_when_saturated (1 for controllers without the port) */
     int has_tau_max;           /* some tau_max entry of a channel is nonzero */
-    double tau_max[CTRL_MAX_CH]; /* per channel; DBL_MAX where the port is 0 (no limit) */
+    double tau_max[CTRL_MAX_CH]; /* per channel; DBL_MAX where the port is 0 */
     CtrlDepthLoop depth;
     CtrlAlloc alloc;
 } CtrlConfig;
@@ -44,7 +44,7 @@ typedef struct {
 
 /* controller.api.ChannelSignals: the per-channel errors of the mode front end. */
 typedef struct {
-    double e[CTRL_MAX_CH];   /* eta_d - eta (auv_6dof: u_d - u, theta_d - theta, wrap(psi_d - psi)) */
+    double e[CTRL_MAX_CH];   /* eta_d - eta (auv_6dof: u_d - u, theta_d - theta, wrap) */
     double de[CTRL_MAX_CH];  /* its derivative (surge: 0) */
     double x_d[CTRL_MAX_CH], x_d_dot[CTRL_MAX_CH], x_d_ddot[CTRL_MAX_CH];
     int first_order[CTRL_MAX_CH]; /* auv_6dof surge: s = e */
