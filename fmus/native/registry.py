@@ -23,10 +23,19 @@ class NativeModel:
     generate: dict[str, Callable[[], str]] = field(default_factory=dict)
 
 
+def _ct_nominal_models() -> str:
+    from .computed_torque_c import nominal_models_header
+
+    return nominal_models_header()
+
+
 # the controllers' shared front end (controller/api.py, allocation.py, the depth loop)
 CONTROLLER_SHARED = ("controller_common.c", "controller_common.h", "controller_types.h")
 
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
     "PidController": NativeModel("pid_controller", shared=CONTROLLER_SHARED),
+    "ComputedTorqueController": NativeModel(
+        "computed_torque_controller", shared=CONTROLLER_SHARED,
+        generate={"ct_nominal_models.h": _ct_nominal_models}),
 }
