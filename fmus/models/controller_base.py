@@ -162,7 +162,8 @@ class ControllerSlave(PortSlave):
             "freeze_when_saturated": bool(v.get("freeze_when_saturated", True)),
             "depth_loop": DepthToPitch(**{f.name: v[f"depth_{f.name}"]
                                           for f in fields(DepthToPitch)}),
-            "alloc": alloc if v["mode"] == "auv_6dof" else None,
+            # the mode parameter holds its item number: compare the item name
+            "alloc": alloc if self.item("mode") == "auv_6dof" else None,
             "surge_speed": self.item("surge_speed"),
         }
 
