@@ -226,9 +226,11 @@ int model_step(Instance *inst, double t, double h)
 
     ctrl_read_inputs(inst, &in);
     if (ct_law(st, &in, h, &r)) {
+        /* as the python kind: logged as an error, the step refused (fmi2Discard), and the
+         * instance can go on once the pitch is back from the singularity */
         fmu_log_error(inst, "step at t = %s failed: EulerSingularityError('" SINGULAR_TEXT "')",
                       fmt_real(bt, t), CT_RAD_TO_DEG * in.eta[4]);
-        return MODEL_ERROR;
+        return MODEL_DISCARD;
     }
     if (!(ctrl_all_finite(r.out.tau, 6) && ctrl_all_finite(r.out.s, 6) &&
           ctrl_all_finite(r.out.f_hat, 6) && isfinite(r.z_depth))) {

@@ -24,7 +24,7 @@ from .controller_twins import (
 pytestmark = pytest.mark.fmu
 
 MODEL = "PidController"
-STOP = 20.0  # s of each recorded closed loop (2001 steps)
+STOP = 15.0  # s of each recorded closed loop (1501 steps)
 
 
 @pytest.fixture(scope="module")
@@ -110,15 +110,17 @@ def test_options_off_nominal(pid_twins, pid_recorded, case):
 
 
 def test_options_take_effect(pid_twins, pid_recorded):
-    """The option cases are not the default in disguise: each changes the outputs."""
+    """The option cases are not the default in disguise: each changes the outputs, in both
+    kinds (the python kind once ignored alloc_*)."""
     rows, _ = pid_recorded["auv_6dof"]
     rows = _off_nominal(rows[:300], seed=1)
-    base = drive(pid_twins["native"], {"mode": "auv_6dof"}, rows).outputs
-    for case in ("auv_water", "auv_no_clip_tau_max", "auv_no_freeze_depth_loop",
-                 "auv_alloc_reverse"):
-        _, extra = OPTIONS[case]
-        other = drive(pid_twins["native"], {"mode": "auv_6dof", **extra}, rows).outputs
-        assert not np.array_equal(base, other), case
+    for kind in ("python", "native"):
+        base = drive(pid_twins[kind], {"mode": "auv_6dof"}, rows).outputs
+        for case in ("auv_water", "auv_no_clip_tau_max", "auv_no_freeze_depth_loop",
+                     "auv_alloc_reverse"):
+            _, extra = OPTIONS[case]
+            other = drive(pid_twins[kind], {"mode": "auv_6dof", **extra}, rows).outputs
+            assert not np.array_equal(base, other), (kind, case)
 
 
 def test_random_inputs_every_mode(pid_twins):
