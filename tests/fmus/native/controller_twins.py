@@ -5,12 +5,15 @@
   shipped scenario (python kinds only), read from the outputs that feed them;
 - ``drive``: one FMU instance through start values, Initialization Mode and a sequence of
   input rows, keeping every output row, step status and message;
-- ``assert_twins``: outputs equal within ``REL`` relative plus ``ABS_FLOOR`` at every step.
+- ``assert_twins``: outputs equal within ``REL`` relative plus ``ABS_FLOOR`` at every step;
+- ``closed_loops``: a shipped scenario run twice, the controller of one kind and then of the
+  other (every other FMU the python kind), for comparing the trajectories.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +50,30 @@ def build_twins(model: str, out: Path, recording: tuple[str, ...] = ()) -> dict[
     return {"python": py / f"{model}.fmu", "native": Path(native), "dir": py}
 
 
+def _run(scenario: Path, fmu_dir: Path, overrides: list[str]):
+    sc = load_scenario(scenario, overrides=overrides, fmu_dir=fmu_dir)
+    master, fmus = master_for(sc)
+    try:
+        res = master.run()
+    finally:
+        fmus.close()
+    assert res.status == "completed", res.message
+    return res
+
+
+def closed_loops(scenario: str, twins: dict[str, Path], model: str, tmp: Path, stop: float,
+                 overrides: tuple[str, ...] = ()) -> tuple:
+    """(python-kind result, result with the native controller) of ``scenario`` to ``stop``."""
+    mixed = tmp / "mixed_fmus"
+    mixed.mkdir(exist_ok=True)
+    for f in twins["dir"].glob("*.fmu"):
+        shutil.copy(f, mixed / f.name)
+    shutil.copy(twins["native"], mixed / f"{model}.fmu")
+    ov = [*overrides, f"simulation.stop={stop!r}"]
+    src = SCENARIOS / scenario
+    return _run(src, twins["dir"], ov), _run(src, mixed, ov)
+
+
 def record_inputs(scenario: str, fmu_dir: Path, tmp: Path, stop: float,
                   overrides: tuple[str, ...] = ()) -> tuple[np.ndarray, dict]:
     """(rows of the controller's inputs, the controller's start values) of a python-kind
@@ -61,13 +88,7 @@ def record_inputs(scenario: str, fmu_dir: Path, tmp: Path, stop: float,
     f = tmp / f"record_{src.stem}.toml"
     f.write_text(f'schema_version = 1\nextends = "{src}"\n[outputs]\n'
                  f"variables = {json.dumps(sorted(set(feeds.values())))}\n")
-    sc = load_scenario(f, overrides=[*overrides, f"simulation.stop={stop!r}"], fmu_dir=fmu_dir)
-    master, fmus = master_for(sc)
-    try:
-        res = master.run()
-    finally:
-        fmus.close()
-    assert res.status == "completed", res.message
+    res = _run(f, fmu_dir, [*overrides, f"simulation.stop={stop!r}"])
     cols = []
     for name in INPUTS:
         n = WIDTH.get(name, 6)
@@ -148,3 +169,20 @@ def assert_twins(py: Drive, nat: Drive, what: str = "") -> float:
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(same, 0.0, np.abs(b - a) / np.abs(a))
     return float(np.nanmax(rel)) if rel.size else 0.0
+
+
+def assert_same_trajectories(py, nat, what: str = "") -> float:
+    """Every recorded column of two runs equal within REL + ABS_FLOOR; the largest relative
+    difference."""
+    assert py.columns == nat.columns and py.n_rows == nat.n_rows
+    a, b = py.values, nat.values
+    same = a == b
+    close = np.abs(b - a) <= REL * np.abs(a) + ABS_FLOOR
+    bad = ~(same | close)
+    if bad.any():
+        k, j = np.argwhere(bad)[0]
+        raise AssertionError(f"{what}: t = {py.times[k]!r}, {py.columns[j]}: python "
+                             f"{a[k, j]!r}, native {b[k, j]!r}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(same, 0.0, np.abs(b - a) / np.abs(a))
+    return float(np.nanmax(rel))

@@ -17,7 +17,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from .controller_twins import assert_twins, build_twins, drive, record_inputs
+from .controller_twins import (
+    assert_same_trajectories,
+    assert_twins,
+    build_twins,
+    closed_loops,
+    drive,
+    record_inputs,
+)
 
 pytestmark = pytest.mark.fmu
 
@@ -203,3 +210,14 @@ def test_non_finite_step_is_discarded(ct_twins, ct_recorded):
                for m in nat.messages), nat.messages
     assert np.array_equal(nat.outputs[31], nat.outputs[30])
     assert np.isfinite(nat.outputs[32:]).all()
+
+
+def test_closed_loop_trajectories(tmp_path, ct_twins):
+    """The 6-DOF depth/heading manoeuvre flown by either kind of the controller (plant and
+    reference the python kind): the same trajectories, step for step."""
+    scenario, overrides = ("remus6dof_depth_heading_pid.toml", (f"controller.fmu={MODEL}",))
+    py, nat = closed_loops(scenario, ct_twins, MODEL, tmp_path, 15.0, overrides)
+    worst = assert_same_trajectories(py, nat, scenario)
+    assert worst < 1e-12
+    depth = py.column("plant.depth")
+    assert np.ptp(depth) > 0.1  # the manoeuvre has begun: the depth moves

@@ -15,8 +15,10 @@ import numpy as np
 import pytest
 
 from .controller_twins import (
+    assert_same_trajectories,
     assert_twins,
     build_twins,
+    closed_loops,
     drive,
     record_inputs,
 )
@@ -184,3 +186,14 @@ def test_non_finite_step_is_discarded(pid_twins, pid_recorded):
     # the refused step left the outputs (and the state) as they were: the next step goes on
     assert np.array_equal(nat.outputs[31], nat.outputs[30])
     assert np.isfinite(nat.outputs[32:]).all()
+
+
+def test_closed_loop_trajectories(tmp_path, pid_twins):
+    """The 6-DOF depth/heading manoeuvre flown by either kind of the controller (plant and
+    reference the python kind): the same trajectories, step for step."""
+    scenario, overrides = ("remus6dof_depth_heading_pid.toml", ())
+    py, nat = closed_loops(scenario, pid_twins, MODEL, tmp_path, 15.0, overrides)
+    worst = assert_same_trajectories(py, nat, scenario)
+    assert worst < 1e-12
+    depth = py.column("plant.depth")
+    assert np.ptp(depth) > 0.1  # the manoeuvre has begun: the depth moves
