@@ -29,16 +29,18 @@ static const double AUV_E_MAX[3] = {INFINITY, 0.2, 0.2};
 /* the step of ComputedTorque.inverse_dynamics' directional difference */
 static const double JDOT_STEP = 1e-6;
 
-static void mv2(const double a[2][2], const double x[2], double y[2])
+/* a: row-major (&m[0][0]: C99 does not convert double (*)[2] to const double (*)[2]) */
+static void mv2(const double *a, const double x[2], double y[2])
 {
     int i;
-    for (i = 0; i < 2; i++) y[i] = 0.0 + fma(a[i][0], x[0], a[i][1] * x[1]);
+    for (i = 0; i < 2; i++) y[i] = 0.0 + fma(a[2 * i], x[0], a[2 * i + 1] * x[1]);
 }
 
-static void mv3(const double a[3][3], const double x[3], double y[3])
+static void mv3(const double *a, const double x[3], double y[3])
 {
     int i;
-    for (i = 0; i < 3; i++) y[i] = 0.0 + fma(a[i][2], x[2], fma(a[i][0], x[0], a[i][1] * x[1]));
+    for (i = 0; i < 3; i++)
+        y[i] = 0.0 + fma(a[3 * i + 2], x[2], fma(a[3 * i], x[0], a[3 * i + 1] * x[1]));
 }
 
 /* the reduced model's J(eta): diving diag(cos(theta), 1), steering the identity */
@@ -59,12 +61,12 @@ static void inverse_dynamics(const CtNominal *p, int diving, const double eta[2]
     double C[2][2], D[2][2], Cnu[2], Dnu[2], G[2], Mnd[2];
     int i, j;
     model_J(diving, eta, J);
-    mv2(J, nu, Jnu);
+    mv2(&J[0][0], nu, Jnu);
     for (i = 0; i < 2; i++) eta2[i] = eta[i] + JDOT_STEP * Jnu[i];
     model_J(diving, eta2, J2);
     for (i = 0; i < 2; i++)
         for (j = 0; j < 2; j++) Jdot[i][j] = (J2[i][j] - J[i][j]) / JDOT_STEP;
-    mv2(Jdot, nu, Jdot_nu);
+    mv2(&Jdot[0][0], nu, Jdot_nu);
     for (i = 0; i < 2; i++) rhs[i] = a[i] - Jdot_nu[i];
     /* np.linalg.solve (LAPACK dgesv) of the diagonal J: LU without a row swap, then the
      * substitutions with the zero off-diagonal entries */
@@ -88,9 +90,9 @@ static void inverse_dynamics(const CtNominal *p, int diving, const double eta[2]
         D[1][1] = p->st_nY_vabsv * fabs(nu[1]);
         G[0] = G[1] = 0.0;
     }
-    mv2(C, nu, Cnu);
-    mv2(D, nu, Dnu);
-    mv2(diving ? p->div_M : p->st_M, nu_dot, Mnd);
+    mv2(&C[0][0], nu, Cnu);
+    mv2(&D[0][0], nu, Dnu);
+    mv2(diving ? &p->div_M[0][0] : &p->st_M[0][0], nu_dot, Mnd);
     for (i = 0; i < 2; i++) {
         n_term[i] = Cnu[i] + Dnu[i] + G[i];
         tau[i] = Mnd[i] + n_term[i];
@@ -149,11 +151,11 @@ static int ct_law(const ModelState *st, const CtrlInputs *in, double h, CtResult
         free_ch[0] = xdot[6];
         free_ch[1] = xdot[10];
         free_ch[2] = xdot[11];
-        mv3(p->G_inv, free_ch, Gf);
+        mv3(&p->G_inv[0][0], free_ch, Gf);
         body[0] = a[0];
         body[1] = qd;
         body[2] = rd;
-        mv3(p->G_inv, body, Gb);
+        mv3(&p->G_inv[0][0], body, Gb);
         for (k = 0; k < 3; k++) {
             n_term[k] = -Gf[k];
             tau[k] = Gb[k] + n_term[k];
