@@ -151,6 +151,44 @@ def drive(path: Path, start: dict, rows: np.ndarray, h: float = H,
         inst.free()
 
 
+def state_replay(path: Path, start: dict, rows: np.ndarray, k: int,
+                 h: float = H) -> tuple[np.ndarray, np.ndarray]:
+    """Outputs of steps k+1.. twice: straight on, and again after restoring the FMU state
+    saved after step k through fmi2SerializeFMUstate / fmi2DeSerializeFMUstate."""
+    inst = Instance(path, name="controller", initialize=False)
+    try:
+        md_vars = inst.vars
+        in_vrs = [md_vars[n].valueReference for n in input_names()]
+        out_vrs = [v.valueReference for v in md_vars.values() if v.causality == "output"]
+        s = inst.slave
+        s.setupExperiment(startTime=0.0)
+        inst.set(**start)
+        s.setReal(in_vrs, [float(x) for x in rows[0]])
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+
+        def steps(first: int) -> np.ndarray:
+            out = []
+            for j in range(first, len(rows)):
+                s.setReal(in_vrs, [float(x) for x in rows[j - 1]])
+                s.doStep(currentCommunicationPoint=(j - 1) * h, communicationStepSize=h)
+                out.append(s.getReal(out_vrs))
+            return np.array(out)
+
+        for j in range(1, k + 1):
+            s.setReal(in_vrs, [float(x) for x in rows[j - 1]])
+            s.doStep(currentCommunicationPoint=(j - 1) * h, communicationStepSize=h)
+        blob = s.serializeFMUstate(s.getFMUstate())
+        first = steps(k + 1)
+        state = s.deSerializeFMUstate(blob)
+        s.setFMUstate(state)
+        s.freeFMUstate(state)
+        again = steps(k + 1)
+        return first, again
+    finally:
+        inst.free()
+
+
 def assert_twins(py: Drive, nat: Drive, what: str = "") -> float:
     """Every output of every step equal within REL relative + ABS_FLOOR; returns the largest
     relative difference seen (0.0: bit for bit)."""

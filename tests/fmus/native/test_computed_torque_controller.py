@@ -24,6 +24,7 @@ from .controller_twins import (
     closed_loops,
     drive,
     record_inputs,
+    state_replay,
 )
 
 pytestmark = pytest.mark.fmu
@@ -221,3 +222,12 @@ def test_closed_loop_trajectories(tmp_path, ct_twins):
     assert worst < 1e-12
     depth = py.column("plant.depth")
     assert np.ptp(depth) > 0.1  # the manoeuvre has begun: the depth moves
+
+
+def test_fmu_state_holds_the_whole_state(ct_twins, ct_recorded):
+    """The state saved after step 300 (serialised and read back) repeats steps 301.. exactly:
+    the integrators and the depth loop's integral are in it."""
+    rows, start = ct_recorded["auv_6dof"]
+    rows = _off_nominal(rows[:600], seed=5)
+    first, again = state_replay(ct_twins["native"], start, rows, 300)
+    assert len(first) == 299 and np.array_equal(first, again)
