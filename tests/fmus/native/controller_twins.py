@@ -151,6 +151,28 @@ def drive(path: Path, start: dict, rows: np.ndarray, h: float = H,
         inst.free()
 
 
+def outputs_in_initialization_mode(path: Path, start: dict, rows: np.ndarray) -> np.ndarray:
+    """The outputs read in Initialization Mode after setting each row's inputs in turn (the
+    law at those inputs, the state untouched), one row per input row."""
+    inst = Instance(path, name="controller", initialize=False)
+    try:
+        md_vars = inst.vars
+        in_vrs = [md_vars[n].valueReference for n in input_names()]
+        out_vrs = [v.valueReference for v in md_vars.values() if v.causality == "output"]
+        s = inst.slave
+        s.setupExperiment(startTime=0.0)
+        inst.set(**start)
+        s.enterInitializationMode()
+        out = []
+        for row in rows:
+            s.setReal(in_vrs, [float(x) for x in row])
+            out.append(s.getReal(out_vrs))
+        s.exitInitializationMode()
+        return np.array(out)
+    finally:
+        inst.free()
+
+
 def state_replay(path: Path, start: dict, rows: np.ndarray, k: int,
                  h: float = H) -> tuple[np.ndarray, np.ndarray]:
     """Outputs of steps k+1.. twice: straight on, and again after restoring the FMU state

@@ -23,6 +23,7 @@ from .controller_twins import (
     build_twins,
     closed_loops,
     drive,
+    outputs_in_initialization_mode,
     record_inputs,
     state_replay,
 )
@@ -231,3 +232,14 @@ def test_fmu_state_holds_the_whole_state(ct_twins, ct_recorded):
     rows = _off_nominal(rows[:600], seed=5)
     first, again = state_replay(ct_twins["native"], start, rows, 300)
     assert len(first) == 299 and np.array_equal(first, again)
+
+
+def test_initial_outputs_follow_the_inputs(ct_twins, ct_recorded):
+    """Read in Initialization Mode, the outputs are the law at the inputs set so far, in
+    both kinds alike (rows of the recorded 6-DOF loop, one after the other)."""
+    rows, start = ct_recorded["auv_6dof"]
+    rows = rows[::150]
+    py = outputs_in_initialization_mode(ct_twins["python"], start, rows)
+    nat = outputs_in_initialization_mode(ct_twins["native"], start, rows)
+    assert np.array_equal(py, nat)
+    assert len({tuple(r) for r in nat}) == len(rows)  # they moved with the inputs

@@ -20,6 +20,7 @@ from .controller_twins import (
     build_twins,
     closed_loops,
     drive,
+    outputs_in_initialization_mode,
     record_inputs,
     state_replay,
 )
@@ -207,3 +208,14 @@ def test_fmu_state_holds_the_whole_state(pid_twins, pid_recorded):
     rows = _off_nominal(rows[:600], seed=5)
     first, again = state_replay(pid_twins["native"], start, rows, 300)
     assert len(first) == 299 and np.array_equal(first, again)
+
+
+def test_initial_outputs_follow_the_inputs(pid_twins, pid_recorded):
+    """Read in Initialization Mode, the outputs are the law at the inputs set so far, in
+    both kinds alike (rows of the recorded 6-DOF loop, one after the other)."""
+    rows, start = pid_recorded["auv_6dof"]
+    rows = rows[::150]
+    py = outputs_in_initialization_mode(pid_twins["python"], start, rows)
+    nat = outputs_in_initialization_mode(pid_twins["native"], start, rows)
+    assert np.array_equal(py, nat)
+    assert len({tuple(r) for r in nat}) == len(rows)  # they moved with the inputs
