@@ -95,8 +95,11 @@ def model_description(model: str, c_files: list[str], guid: str | None) -> Eleme
 
 
 def compile_binary(files: dict[str, bytes], model: str, platform: Platform, out: Path,
-                   cc: str | None = None) -> None:
-    """Compile the model's C files in ``files`` into the shared library ``out``."""
+                   cc: str | None = None, extra_flags: tuple[str, ...] = ()) -> None:
+    """Compile the model's C files in ``files`` into the shared library ``out``.
+
+    ``extra_flags`` go after the project's (the tests add AddressSanitizer's with ``cc``).
+    """
     with tempfile.TemporaryDirectory(prefix="remus_native_cc_") as tmp:
         d = Path(tmp)
         for name, data in files.items():
@@ -109,8 +112,8 @@ def compile_binary(files: dict[str, bytes], model: str, platform: Platform, out:
                 raise BuildError(f"{model}: --cc {cc} builds for this machine only; "
                                  f"{platform.folder} needs zig")
             cmd = [cc]
-        cmd += [*FLAGS, *WARNINGS, f"-I{d}", "-o", str(out), *[str(d / c) for c in c_files],
-                *platform.link]
+        cmd += [*FLAGS, *WARNINGS, *extra_flags, f"-I{d}", "-o", str(out),
+                *[str(d / c) for c in c_files], *platform.link]
         env = dict(os.environ)
         try:
             r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
@@ -122,7 +125,8 @@ def compile_binary(files: dict[str, bytes], model: str, platform: Platform, out:
 
 
 def build_native_fmu(model: str, out_dir: Path | str, cc: str | None = None,
-                     platforms: tuple[str, ...] = DEFAULT_PLATFORMS) -> Path:
+                     platforms: tuple[str, ...] = DEFAULT_PLATFORMS,
+                     extra_flags: tuple[str, ...] = ()) -> Path:
     """Build ``out_dir/<model>.fmu``, the native kind of ``model``."""
     if model not in NATIVE_MODELS:
         raise BuildError(f"no native kind of {model!r}; native: {', '.join(native_models())}")
@@ -148,7 +152,7 @@ def build_native_fmu(model: str, out_dir: Path | str, cc: str | None = None,
         for name in platforms:
             plat = PLATFORMS[name]
             lib = Path(tmp) / f"{model}{plat.suffix}"
-            compile_binary(files, model, plat, lib, cc)
+            compile_binary(files, model, plat, lib, cc, extra_flags)
             archive[f"binaries/{plat.folder}/{model}{plat.suffix}"] = lib.read_bytes()
     archive["documentation/index.html"] = documentation_html(cls, kind="native").encode()
     archive["modelDescription.xml"] = parseString(tostring(xml, "utf-8")).toprettyxml(

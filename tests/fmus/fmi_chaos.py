@@ -198,7 +198,14 @@ def main(argv=None) -> int:
             fmu = rng.choice(fmus)
             guid = fmu.md.guid if rng.random() < 0.85 else "{00000000-0000-0000-0000-000000000000}"
             print(f"seq {seq}: instantiate {fmu.md.modelName}", file=sys.stderr, flush=True)
-            live = Live(fmu, f"i{j}", guid, log)
+            try:
+                live = Live(fmu, f"i{j}", guid, log)
+            except Exception:  # fmpy raises on NULL: an FMU that checks the GUID refused it
+                if guid == fmu.md.guid:
+                    raise
+                counts["fmi2Instantiate:wrong GUID refused"] = (
+                    counts.get("fmi2Instantiate:wrong GUID refused", 0) + 1)
+                continue
             lives.append(live)
             if rng.random() < 0.6:  # a proper start-up first, so steps and states get exercised
                 f, c = live.f, live.c
@@ -207,7 +214,7 @@ def main(argv=None) -> int:
                             f["fmi2ExitInitializationMode"](c)]
                 counts["start-up:" + str(max(statuses))] = (
                     counts.get("start-up:" + str(max(statuses)), 0) + 1)
-        for _ in range(rng.randint(1, args.calls)):
+        for _ in range(rng.randint(1, args.calls) if lives else 0):
             live = rng.choice(lives)
             name, status = one_call(rng, live)
             print(f"seq {seq}: {live.fmu.md.modelName}.{live.name} {name} -> {status}",
