@@ -69,6 +69,10 @@ _KEEP: list = []  # libcosim executions are never destroyed (see time_libcosim)
 TARGET_RATIO = 1.3  # (b)/(a): the FMI boundary costs at most 30 %
 TARGET_WALL = {"remus6dof_depth_heading": 1.5, "paper_steering": 1.0}  # s for 100 s
 TARGET_MASTER_US = 15.0  # master's own overhead per component per step
+# the native kind against the python kind on the 6-DOF closed loop
+TARGET_NATIVE_MASTER = 8.0  # (b) python / (b') native, both through the fmpy master
+TARGET_NATIVE_LIBCOSIM = 30.0  # (b) python through the master / (c') native in libcosim
+TARGET_NATIVE_CAMPAIGN = 6.0  # campaign runs per minute on 2 workers, native / python
 
 
 class BenchError(RuntimeError):
@@ -741,8 +745,13 @@ def _row(t: Timing, base: Timing | None) -> str:
 
 
 def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
-                   fmus: FmuSet, work: Path, out=print) -> dict[str, Any]:
-    """Every selected measurement for one scenario; prints as it goes, returns the figures."""
+                   fmus: FmuSet, work: Path, out=print,
+                   native_dir: str | Path | None = None) -> dict[str, Any]:
+    """Every selected measurement for one scenario; prints as it goes, returns the figures.
+
+    ``fmu_dir`` holds the python kind (the monolithic loop runs the code bundled in it);
+    ``native_dir``, if given, the native kind, timed as (b') and (c') beside (b) and (c).
+    """
     sc = load(name, fmu_dir, stop)
     n_comp, n = len(sc.components), sc.simulation.n_steps
     figs: dict[str, Any] = {"scenario": name, "stop": stop, "steps": n, "components": n_comp}
@@ -758,10 +767,21 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
                 c = time_libcosim(sc, work, compare=b.result)
             except Exception as e:  # an optional host: report it, keep the other figures
                 out(f"  (c) libcosim: not run ({type(e).__name__}: {e})")
-        out(f"  (a) and (b): the best of {REPEATS} runs by CPU time; (c): one run")
+        bn = cn = None
+        if native_dir is not None:
+            sc_n = load(name, native_dir, stop)
+            bn = min((time_master(sc_n, fmus) for _ in range(REPEATS)), key=lambda t: t.cpu)
+            bn.label = "(b') master+native"
+            if "libcosim" in what:
+                try:
+                    cn = time_libcosim(sc_n, work, compare=b.result)
+                    cn.label = "(c') libcosim+native"
+                except Exception as e:
+                    out(f"  (c') libcosim on the native kind: not run ({type(e).__name__}: {e})")
+        out(f"  (a), (b), (b'): the best of {REPEATS} runs by CPU time; (c), (c'): one run")
         out(f"  {'':18s} {'loop wall':>10s} {'loop CPU':>10s} {'per sim s':>12s} "
             f"{'RT factor':>9s} {'/ (a)':>6s}")
-        for t in (a, b, c):
+        for t in (a, b, c, bn, cn):
             if t is not None:
                 out(_row(t, a))
         fmi_us = (b.wall - a.wall) / (n_comp * n) * 1e6
@@ -786,6 +806,25 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
             tw = TARGET_WALL[name]
             out(f"  target (b) 100 s in <= {tw} s: wall {b.wall:.2f} s {_verdict(b.wall <= tw)}, "
                 f"CPU {b.cpu:.2f} s {_verdict(b.cpu <= tw)}")
+        if bn is not None:
+            same_n, diff_n = same_trajectories(b.result, bn.result)
+            r_master, r_master_cpu = b.wall / bn.wall, b.cpu / bn.cpu
+            out(f"  (b') native vs (b) python trajectories: max |b' - b| = {diff_n:.3g}")
+            out(f"  native kind through the fmpy master, (b) / (b'): wall {r_master:.1f} x, CPU "
+                f"{r_master_cpu:.1f} x (target >= {TARGET_NATIVE_MASTER:g}: "
+                f"{_verdict(r_master_cpu >= TARGET_NATIVE_MASTER)} on CPU)")
+            own = measure_overhead(sc_n)["us_per_component_step"]
+            per = bn.cpu / (n_comp * n) * 1e6
+            out(f"  where (b')'s time goes, per component per step: {per:.2f} us in all, of it "
+                f"the master's own loop (null components) {own:.2f} us, "
+                f"{max(per - own, 0.0):.2f} us in fmpy's ctypes calls and the C models")
+            figs.update(bn_wall=bn.wall, bn_cpu=bn.cpu, native_vs_python=r_master_cpu,
+                        native_max_diff=diff_n, native_us=per, master_own_us=own)
+            if cn is not None:
+                r_cosim = b.wall / cn.wall
+                out(f"  native kind in libcosim, (b) / (c'): wall {r_cosim:.1f} x (target >= "
+                    f"{TARGET_NATIVE_LIBCOSIM:g}: {_verdict(r_cosim >= TARGET_NATIVE_LIBCOSIM)})")
+                figs["libcosim_native_vs_python"] = r_cosim
         figs.update(a_wall=a.wall, a_cpu=a.cpu, b_wall=b.wall, b_cpu=b.cpu,
                     c_wall=None if c is None else c.wall, ratio=ratio, cpu_ratio=cpu_ratio,
                     fmi_us=fmi_us, fmi_cpu_us=fmi_cpu_us, bit_for_bit=same, max_diff=diff,
@@ -875,6 +914,27 @@ def _master_run(sc: Scenario, fmus: FmuSet) -> None:
         m._shutdown()
 
 
+def _bench_dirs(args) -> tuple[Path, Path | None]:
+    """(python-kind folder, native-kind folder or None) for the bench.
+
+    ``--fmu-dir`` names the python kind's folder (the monolithic loop runs the code bundled
+    in those FMUs); the native kind comes from the FMU cache. ``--fmu-kind python`` leaves the
+    native kind out.
+    """
+    from remus_cosim.fmus.build import MODELS, available_models
+    from remus_cosim.fmus.kinds import cached_fmus
+
+    def say(line: str) -> None:
+        print(line, file=sys.stderr)
+
+    models = [m for m in MODELS if m in available_models()]
+    given = getattr(args, "fmu_dir", None)
+    fmu_dir = Path(given) if given else cached_fmus(models, say=say, kind="python")
+    if getattr(args, "fmu_kind", None) == "python":
+        return fmu_dir, None
+    return fmu_dir, cached_fmus(models, say=say, kind="native")
+
+
 def _parse_what(items: list[str] | None) -> tuple[set[str], dict[str, str]]:
     """``--what`` words, and ``key=value`` settings (stop=, scenarios=a,b)."""
     what: set[str] = set()
@@ -915,7 +975,7 @@ def cli_bench(args) -> int:
         return 2
     names = (getattr(args, "scenarios", None) or opts.get("scenarios", ",".join(BENCH_SCENARIOS))
              ).split(",")
-    fmu_dir = Path(getattr(args, "fmu_dir", None) or "build/fmus")
+    fmu_dir, native_dir = _bench_dirs(args)
     print(f"remus-cosim bench on {machine()}")
     print("  other jobs on this machine slow the wall-clock figures; loop CPU is this "
           "process's own time; ratios come from one run")
@@ -924,14 +984,15 @@ def cli_bench(args) -> int:
     if "campaign" in what:  # a campaign bench of its own (runner/campaign_bench.py)
         from .campaign_bench import bench_campaign
 
-        bench_campaign(fmu_dir, stop=stop)
+        bench_campaign(fmu_dir, stop=stop, native_dir=native_dir)
         what = what - {"campaign"}
         if not what:
             names = []
     with tempfile.TemporaryDirectory(prefix="remus-bench-") as work:
         for name in names:
             try:
-                bench_scenario(name, fmu_dir, what, stop, fmus, Path(work))
+                bench_scenario(name, fmu_dir, what, stop, fmus, Path(work),
+                               native_dir=native_dir)
             except Exception as e:
                 from remus_cosim.scenarios.schema import ScenarioError
 

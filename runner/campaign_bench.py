@@ -130,8 +130,12 @@ def client_memory(folder: Path, fmu_dir, runs: int = 2000, workers: int = 2) -> 
 
 
 def bench_campaign(fmu_dir, out=print, runs_per_worker: int = 6, stop: float = 100.0,
-                   memory_runs: int = 2000) -> dict:
-    """Every measurement above; prints as it goes, returns the figures."""
+                   memory_runs: int = 2000, native_dir=None) -> dict:
+    """Every measurement above; prints as it goes, returns the figures.
+
+    ``fmu_dir`` holds the python kind; with ``native_dir`` the 2-worker throughput of the
+    native kind is measured too, against the python kind's.
+    """
     figs: dict = {}
     with tempfile.TemporaryDirectory(prefix="remus-bench-campaign-") as tmp:
         folder = Path(tmp)
@@ -147,6 +151,13 @@ def bench_campaign(fmu_dir, out=print, runs_per_worker: int = 6, stop: float = 1
             f"{'PASS' if ratio >= 1.8 else 'MISS'})")
         figs["throughput"] = tp
         figs["speedup"] = ratio
+        if native_dir is not None:
+            (folder / "native").mkdir()
+            nat = throughput(folder / "native", native_dir, 2, runs_per_worker * 6, stop)
+            r = nat["runs_per_min"] / tp[2]["runs_per_min"]
+            out(f"  native kind, 2 workers: {nat['runs_per_min']:6.1f} runs/min steady, "
+                f"{r:.1f} x the python kind's (target >= 6: {'PASS' if r >= 6 else 'MISS'})")
+            figs["native_throughput"], figs["native_vs_python"] = nat, r
         oh = overhead(folder, fmu_dir, stop)
         out(f"  per-run overhead on a reused worker: {oh['rest_s'] * 1e3:.1f} ms besides a "
             f"{oh['loop_s']:.2f} s step loop = {100 * oh['share']:.2f} % (target <= 5 %: "
