@@ -108,6 +108,16 @@ def cli_build(args) -> int:
               f"{', '.join(MODELS)}", file=sys.stderr)
         return 2
     paths = []
+    from .native.build import ALL_PLATFORMS, HOST_PLATFORMS, PLATFORMS
+
+    platforms = ALL_PLATFORMS if args.platforms == "all" else tuple(args.platforms.split(","))
+    if args.cc is not None and args.platforms == "all":
+        platforms = HOST_PLATFORMS  # another compiler builds for this machine only
+    bad = [p for p in platforms if p not in PLATFORMS]
+    if bad:
+        print(f"remus-cosim build: unknown platform(s) {', '.join(bad)}; known: "
+              f"{', '.join(PLATFORMS)}", file=sys.stderr)
+        return 2
     try:
         for kind in kinds:
             folder = out / kind if len(kinds) > 1 else out
@@ -122,7 +132,7 @@ def cli_build(args) -> int:
                     print(f"{n}: python kind in {folder} ({why})", file=sys.stderr)
                     paths.append(build_fmu(n, folder))
                 else:
-                    paths.append(build_native_fmu(n, folder, cc=args.cc))
+                    paths.append(build_native_fmu(n, folder, cc=args.cc, platforms=platforms))
     except BuildError as exc:
         print(f"remus-cosim build: {exc}", file=sys.stderr)
         return 2

@@ -43,7 +43,11 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--kind", choices=("native", "python", "both"), default="both",
                        help="which kinds to build (default both: <out>/native, <out>/python)")
         p.add_argument("--cc", default=None,
-                       help="C compiler for the native kind (default: python -m ziglang cc)")
+                       help="C compiler for the native kind (default: python -m ziglang cc; "
+                            "another compiler builds linux64 only)")
+        p.add_argument("--platforms", default="all",
+                       help="native kind: comma-separated FMI 2.0 platforms (linux64, win64, "
+                            "darwin64) or all (the default); the python kind is linux64 only")
         p.add_argument("--win64", action="store_true",
                        help="also ship pythonfmu's Windows runtime (untested; Linux only "
                             "by default)")

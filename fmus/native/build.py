@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, tostring
@@ -33,6 +34,7 @@ import fmpy
 from .. import __version__
 from ..build import ZIP_DATE, BuildError, documentation_html
 from .interface import config_header, slave_class, vars_source
+from .macho import universal_macho
 from .registry import FRAMEWORK_HEADERS, FRAMEWORK_SOURCES, NATIVE_MODELS
 
 HERE = Path(__file__).resolve().parent
@@ -46,17 +48,26 @@ FLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off",
          "-fno-fast-math")
 
 
+@dataclass(frozen=True)
 class Platform:
-    """One FMI 2.0 platform folder and how to compile for it."""
+    """One FMI 2.0 platform folder and how to compile for it (one zig target per slice)."""
 
-    def __init__(self, folder: str, zig_target: str, suffix: str, link: tuple[str, ...]):
-        self.folder, self.zig_target, self.suffix, self.link = folder, zig_target, suffix, link
+    folder: str
+    zig_targets: tuple[str, ...]  # more than one: a universal (fat) Mach-O of the slices
+    suffix: str
+    link: tuple[str, ...]
 
 
 PLATFORMS = {
-    "linux64": Platform("linux64", "x86_64-linux-gnu.2.17", ".so", ("-shared", "-lm")),
+    "linux64": Platform("linux64", ("x86_64-linux-gnu.2.17",), ".so", ("-shared", "-lm")),
+    "win64": Platform("win64", ("x86_64-windows-gnu",), ".dll", ("-shared",)),
+    # one universal binary: Intel and Apple-silicon Macs both load darwin64 (FMI 2.0 names
+    # no arm64 platform; fmpy maps Apple silicon to darwin64)
+    "darwin64": Platform("darwin64", ("x86_64-macos", "aarch64-macos"), ".dylib",
+                         ("-shared", "-lm")),
 }
-DEFAULT_PLATFORMS = ("linux64",)
+ALL_PLATFORMS = tuple(PLATFORMS)
+HOST_PLATFORMS = ("linux64",)  # what this machine runs: the FMU cache builds only these
 
 
 def native_models() -> list[str]:
@@ -99,33 +110,38 @@ def compile_binary(files: dict[str, bytes], model: str, platform: Platform, out:
     """Compile the model's C files in ``files`` into the shared library ``out``.
 
     ``extra_flags`` go after the project's (the tests add AddressSanitizer's with ``cc``).
+    Several zig targets (darwin64) are compiled one by one and joined into one universal
+    Mach-O (fmus.native.macho).
     """
     with tempfile.TemporaryDirectory(prefix="remus_native_cc_") as tmp:
         d = Path(tmp)
         for name, data in files.items():
             (d / name).write_bytes(data)
         c_files = sorted(n for n in files if n.endswith(".c"))
-        if cc is None:
-            cmd = [sys.executable, "-m", "ziglang", "cc", "-target", platform.zig_target]
-        else:
-            if platform.folder != "linux64":
-                raise BuildError(f"{model}: --cc {cc} builds for this machine only; "
-                                 f"{platform.folder} needs zig")
-            cmd = [cc]
-        cmd += [*FLAGS, *WARNINGS, *extra_flags, f"-I{d}", "-o", str(out),
-                *[str(d / c) for c in c_files], *platform.link]
-        env = dict(os.environ)
-        try:
-            r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
-        except FileNotFoundError as exc:
-            raise BuildError(f"{model}: the C compiler is not there ({exc})") from None
-        if r.returncode != 0:
-            raise BuildError(f"{model}: compiling for {platform.folder} failed "
-                             f"({' '.join(cmd[:6])} ...):\n{r.stderr.strip()[-4000:]}")
+        if cc is not None and platform.folder != "linux64":
+            raise BuildError(f"{model}: --cc {cc} builds for this machine only; "
+                             f"{platform.folder} needs zig")
+        slices = []
+        for k, target in enumerate(platform.zig_targets):
+            dest = out if len(platform.zig_targets) == 1 else d / f"slice{k}{platform.suffix}"
+            cmd = [cc] if cc is not None else [sys.executable, "-m", "ziglang", "cc",
+                                                "-target", target]
+            cmd += [*FLAGS, *WARNINGS, *extra_flags, f"-I{d}", "-o", str(dest),
+                    *[str(d / c) for c in c_files], *platform.link]
+            try:
+                r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+            except FileNotFoundError as exc:
+                raise BuildError(f"{model}: the C compiler is not there ({exc})") from None
+            if r.returncode != 0:
+                raise BuildError(f"{model}: compiling for {platform.folder} ({target}) failed "
+                                 f"({' '.join(cmd[:6])} ...):\n{r.stderr.strip()[-4000:]}")
+            slices.append(dest.read_bytes())
+        if len(slices) > 1:
+            out.write_bytes(universal_macho(slices))
 
 
 def build_native_fmu(model: str, out_dir: Path | str, cc: str | None = None,
-                     platforms: tuple[str, ...] = DEFAULT_PLATFORMS,
+                     platforms: tuple[str, ...] = HOST_PLATFORMS,
                      extra_flags: tuple[str, ...] = ()) -> Path:
     """Build ``out_dir/<model>.fmu``, the native kind of ``model``."""
     if model not in NATIVE_MODELS:
@@ -201,10 +217,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("models", nargs="*", help="model names (default: every native model)")
     ap.add_argument("--out", required=True, help="folder for the .fmu files")
     ap.add_argument("--cc", default=None, help="C compiler (default: python -m ziglang cc)")
+    ap.add_argument("--platforms", default="all",
+                    help=f"comma-separated FMI 2.0 platforms ({', '.join(PLATFORMS)}) or all")
     args = ap.parse_args(argv)
+    platforms = ALL_PLATFORMS if args.platforms == "all" else tuple(args.platforms.split(","))
     try:
         for m in args.models or native_models():
-            print(build_native_fmu(m, args.out, cc=args.cc))
+            print(build_native_fmu(m, args.out, cc=args.cc, platforms=platforms))
     except BuildError as exc:
         print(f"build: {exc}", file=sys.stderr)
         return 2
