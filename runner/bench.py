@@ -813,18 +813,21 @@ def bench_scenario(name: str, fmu_dir: str | Path, what: set[str], stop: float,
             out(f"  native kind through the fmpy master, (b) / (b'): wall {r_master:.1f} x, CPU "
                 f"{r_master_cpu:.1f} x (target >= {TARGET_NATIVE_MASTER:g}: "
                 f"{_verdict(r_master_cpu >= TARGET_NATIVE_MASTER)} on CPU)")
-            own = measure_overhead(sc_n)["us_per_component_step"]
+            own = null_overhead_cpu(sc_n)
             per = bn.cpu / (n_comp * n) * 1e6
-            out(f"  where (b')'s time goes, per component per step: {per:.2f} us in all, of it "
-                f"the master's own loop (null components) {own:.2f} us, "
+            out(f"  where (b')'s time goes, per component per step (CPU): {per:.2f} us in all, of "
+                f"it the master's own loop (null components) {own:.2f} us, "
                 f"{max(per - own, 0.0):.2f} us in fmpy's ctypes calls and the C models")
             figs.update(bn_wall=bn.wall, bn_cpu=bn.cpu, native_vs_python=r_master_cpu,
                         native_max_diff=diff_n, native_us=per, master_own_us=own)
             if cn is not None:
-                r_cosim = b.wall / cn.wall
-                out(f"  native kind in libcosim, (b) / (c'): wall {r_cosim:.1f} x (target >= "
-                    f"{TARGET_NATIVE_LIBCOSIM:g}: {_verdict(r_cosim >= TARGET_NATIVE_LIBCOSIM)})")
-                figs["libcosim_native_vs_python"] = r_cosim
+                r_cosim, r_cosim_cpu = b.wall / cn.wall, b.cpu / cn.cpu
+                out(f"  native kind in libcosim, (b) / (c'): wall {r_cosim:.1f} x, CPU "
+                    f"{r_cosim_cpu:.1f} x (target >= {TARGET_NATIVE_LIBCOSIM:g}: "
+                    f"{_verdict(r_cosim_cpu >= TARGET_NATIVE_LIBCOSIM)} on CPU); libcosim's own "
+                    f"cost per step (CPU): {cn.cpu / n * 1e6:.1f} us for {n_comp} components, "
+                    f"against {bn.cpu / n * 1e6:.1f} us through the fmpy master")
+                figs["libcosim_native_vs_python"] = r_cosim_cpu
         figs.update(a_wall=a.wall, a_cpu=a.cpu, b_wall=b.wall, b_cpu=b.cpu,
                     c_wall=None if c is None else c.wall, ratio=ratio, cpu_ratio=cpu_ratio,
                     fmi_us=fmi_us, fmi_cpu_us=fmi_cpu_us, bit_for_bit=same, max_diff=diff,
