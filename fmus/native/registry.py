@@ -25,4 +25,6 @@ class NativeModel:
 
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "NavigationSensors": NativeModel("navigation_sensors",
+                                     shared=("rng.c", "rng.h", "ziggurat_tables.h")),
 }
