@@ -309,3 +309,25 @@ def test_value_references_and_defaults_match_the_python_table(nav_sensors_fmus):
     py, nat = table(nav_sensors_fmus["python"]), table(nav_sensors_fmus["native"])
     assert nat == py
     assert [n for n, *_ in py] == [p.name for p in Slave.PORTS]
+
+
+def test_initialization_mode_outputs_are_the_inputs_given(nav_sensors_fmus):
+    """Outputs read in Initialization Mode follow the true inputs set there (eta_dot from
+    them), and the first step aligns with the inputs of that step."""
+    truth = reference_truth(0.05, 5.0, start=30.0)
+    pair = Pair(nav_sensors_fmus, {}, initialize=False, name="init")
+    try:
+        for inst in pair.kinds.values():
+            inst.slave.setupExperiment(startTime=30.0)
+            inst.set(seed=6, fix_enabled=True)
+            inst.slave.enterInitializationMode()
+            inst.slave.setReal(pair.in_vrs, [float(x) for x in truth[0]])
+        b = pair.check("Initialization Mode")
+        assert b[column(pair, "eta[3]")] == truth[0, 2]
+        assert b[column(pair, "eta_dot[1]")] != 0.0
+        for inst in pair.kinds.values():
+            inst.slave.exitInitializationMode()
+        pair.t = 30.0
+        pair.run(truth[1:], [0.05] * (len(truth) - 1))
+    finally:
+        pair.free()
