@@ -68,7 +68,6 @@ class Pair:
                        [*(f"eta_true[{i}]" for i in range(1, 7)),
                         *(f"nu_true[{i}]" for i in range(1, 7)), "u_water_true"]]
         self.t = start_time
-        self.worst = 0.0  # largest relative difference seen
 
     def outputs(self) -> dict[str, np.ndarray]:
         return {k: np.array(i.slave.getReal(self.out_vrs)) for k, i in self.kinds.items()}
@@ -89,8 +88,6 @@ class Pair:
             j = int(np.flatnonzero(bad)[0])
             pytest.fail(f"{where}: {int(bad.sum())} outputs differ, first "
                         f"{self.out_names[j]}: native {a[j]!r}, python {b[j]!r}")
-        rel = err / np.maximum(np.abs(b), 1e-300)
-        self.worst = max(self.worst, float(rel.max(initial=0.0)))
         return b
 
     def run(self, truths, steps) -> np.ndarray:
