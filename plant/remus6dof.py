@@ -357,7 +357,7 @@ def _force_monomials(p: RemusParams) -> list[dict[tuple[str, ...], float]]:
 
     def add(i: int, c: float, *factors: str) -> None:
         key = tuple(factors)
-        F[i][key] = F[i].get(key, 0.0) + float(c)
+        F[i][key] = F[i].get(key, 0.0) + (c if isinstance(c, _Sym) else float(c))
 
     # Prestero's hydrodynamic terms
     add(0, p.X_uabsu, "ur", "aur")
@@ -427,6 +427,8 @@ def _force_monomials(p: RemusParams) -> list[dict[tuple[str, ...], float]]:
     add(3, -(p.I_zz - p.I_yy), "qq", "rr")
     add(4, -(p.I_xx - p.I_zz), "rr", "pp")
     add(5, -(p.I_yy - p.I_xx), "pp", "qq")
+    if isinstance(p, _SymParams):  # a zero is known at run time only: keep every term
+        return F
     return [{k: v for k, v in Fi.items() if v != 0.0} for Fi in F]
 
 
@@ -434,6 +436,32 @@ def _sum_code(terms: list[tuple[float, str]]) -> str:
     parts = [e if c == 1.0 else f"-{e}" if c == -1.0 else f"{c!r} * {e}"
              for c, e in terms if c != 0.0]
     return " + ".join(parts) if parts else "0.0"
+
+
+_FORCE_NAMES = ("X", "Y", "Z", "K", "Mm", "N")
+# eta_dot = J(eta) nu in the body's locals (r.. = R(Theta), sq = sin(phi) q + cos(phi) r)
+_KINEMATICS = ("r00 * uu + r01 * vv + r02 * ww",
+               "r10 * uu + r11 * vv + r12 * ww",
+               "-st * uu + ctsf * vv + ctcf * ww",
+               "pp + sq * tt",
+               "cf * qq - sf * rr",
+               "sq / ct")
+
+
+def _force_terms(p, F, A, kK) -> list[list[tuple]]:
+    """The six generalised forces X..N as (coefficient, factors) terms in summation order:
+    the monomials F, then fins, propeller, external tau and minus M_A [w x v_cb; 0]."""
+    extra = {
+        0: [(1.0, "T"), (1.0, "tX")],
+        1: [(p.Y_uudr, "u2 * dr"), (1.0, "tY")],
+        2: [(p.Z_uuds, "u2 * ds"), (1.0, "tZ")],
+        3: [(kK, "T"), (1.0, "tK")],
+        4: [(p.M_uuds, "u2 * ds"), (1.0, "tM")],
+        5: [(p.N_uudr, "u2 * dr"), (1.0, "tN")],
+    }
+    for i in range(6):
+        extra[i] += [(-A[i][0], "tx"), (-A[i][1], "ty"), (-A[i][2], "tz")]
+    return [[(c, " * ".join(k)) for k, c in F[i].items()] + extra[i] for i in range(6)]
 
 
 def _rhs_body(p: RemusParams) -> tuple[list[str], list[str]]:
@@ -446,7 +474,7 @@ def _rhs_body(p: RemusParams) -> tuple[list[str], list[str]]:
     kK = p.K_prop / p.X_prop_nominal
     Tmax = float(p.thrust_limit)
     Tf, Tp = float(p.fin_time_constant), float(p.prop_time_constant)
-    names = ("X", "Y", "Z", "K", "Mm", "N")
+    names = _FORCE_NAMES
     L = [
         "uu = s6; vv = s7; ww = s8; pp = s9; qq = s10; rr = s11",
         "cf = cos(s3); sf = sin(s3); ct = cos(s4); st = sin(s4)",
@@ -476,26 +504,10 @@ def _rhs_body(p: RemusParams) -> tuple[list[str], list[str]]:
           f"elif T < {-Tmax!r}:",
           f"    T = {-Tmax!r}",
           "u2 = ur * ur"]
-    extra = {  # fins, propeller, external tau, and minus M_A [w x v_cb; 0]
-        0: [(1.0, "T"), (1.0, "tX")],
-        1: [(p.Y_uudr, "u2 * dr"), (1.0, "tY")],
-        2: [(p.Z_uuds, "u2 * ds"), (1.0, "tZ")],
-        3: [(kK, "T"), (1.0, "tK")],
-        4: [(p.M_uuds, "u2 * ds"), (1.0, "tM")],
-        5: [(p.N_uudr, "u2 * dr"), (1.0, "tN")],
-    }
-    for i in range(6):
-        extra[i] += [(-A[i][0], "tx"), (-A[i][1], "ty"), (-A[i][2], "tz")]
-    for i, name in enumerate(names):
-        terms = [(c, " * ".join(k)) for k, c in F[i].items()] + extra[i]
+    for name, terms in zip(_FORCE_NAMES, _force_terms(p, F, A, kK), strict=True):
         L.append(f"{name} = {_sum_code(terms)}")
     L.append("tt = st / ct; sq = sf * qq + cf * rr")
-    out = ["r00 * uu + r01 * vv + r02 * ww",
-           "r10 * uu + r11 * vv + r12 * ww",
-           "-st * uu + ctsf * vv + ctcf * ww",
-           "pp + sq * tt",
-           "cf * qq - sf * rr",
-           "sq / ct"]
+    out = list(_KINEMATICS)
     out += [_sum_code([(Mi[i][j], names[j]) for j in range(6)]) for i in range(6)]
     if Tf > 0.0:
         out += [f"(dr_cmd - dr) * {1.0 / Tf!r}", f"(ds_cmd - ds) * {1.0 / Tf!r}"]
@@ -709,3 +721,236 @@ class Remus6DOFPlant:
                             speed=float(np.linalg.norm(nu_r[:3])), rudder_actual=dr,
                             stern_plane_actual=ds, propeller_rpm_actual=n,
                             u_water=float(nu_r[0]))
+
+
+# ---------------------------------------------------------------- C emitter
+# The native RemusPlant runs the same equations as the fast path above: the C source comes
+# from the same pieces (_force_monomials, _force_terms, _KINEMATICS, the statement order of
+# _rhs_body). The coefficients are FMU parameters there, so the constants the Python folds
+# at generation time are folded in C at setup (remus6dof_coef), with the same operations in
+# the same order: a _Sym records each operation as C text instead of doing it.
+
+class _Sym:
+    """A coefficient known at run time only: the C expression computing it."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def __repr__(self) -> str:  # how _sum_code writes a coefficient
+        return self.text
+
+    def __eq__(self, other: object) -> bool:  # never a known 0.0, 1.0 or -1.0
+        return other is self
+
+    def __ne__(self, other: object) -> bool:
+        return other is not self
+
+    __hash__ = object.__hash__
+
+    @staticmethod
+    def _c(o) -> str:
+        return o.text if isinstance(o, _Sym) else repr(float(o))
+
+    def __add__(self, o):
+        return _Sym(f"({self.text} + {_Sym._c(o)})")
+
+    def __radd__(self, o):
+        return _Sym(f"({_Sym._c(o)} + {self.text})")
+
+    def __sub__(self, o):
+        return _Sym(f"({self.text} - {_Sym._c(o)})")
+
+    def __rsub__(self, o):
+        return _Sym(f"({_Sym._c(o)} - {self.text})")
+
+    def __mul__(self, o):
+        return _Sym(f"({self.text} * {_Sym._c(o)})")
+
+    def __rmul__(self, o):
+        return _Sym(f"({_Sym._c(o)} * {self.text})")
+
+    def __truediv__(self, o):
+        return _Sym(f"({self.text} / {_Sym._c(o)})")
+
+    def __neg__(self):
+        return _Sym(f"(-{self.text})")
+
+
+class _SymParams:
+    """RemusParams whose every coefficient is the C field ``p->name``."""
+
+    def __getattr__(self, name: str) -> _Sym:
+        from .params import COEFFICIENTS
+        if name not in COEFFICIENTS:
+            raise AttributeError(name)
+        return _Sym(f"p->{name}")
+
+
+def _c_added_mass() -> list[list]:
+    """M_A(p) with the run-time coefficients, its structural zeros as 0.0 (as M_A builds it)."""
+    p = _SymParams()
+    A: list[list] = [[0.0] * 6 for _ in range(6)]
+    A[0][0] = -p.X_udot
+    A[1][1], A[1][5] = -p.Y_vdot, -p.Y_rdot
+    A[2][2], A[2][4] = -p.Z_wdot, -p.Z_qdot
+    A[3][3] = -p.K_pdot
+    A[4][2], A[4][4] = -p.M_wdot, -p.M_qdot
+    A[5][1], A[5][5] = -p.N_vdot, -p.N_rdot
+    return A
+
+
+def _c_parts() -> tuple[list[str], list[list[tuple]], int]:
+    """(setup statements filling c->k[], the six force term lists over c->k[], slot count)."""
+    p = _SymParams()
+    F = _force_monomials(p)
+    A = _c_added_mass()
+    kK = _Sym("c->kK")
+    setup: list[str] = []
+    forces = []
+    for terms in _force_terms(p, F, A, kK):
+        row = []
+        for c, e in terms:
+            if isinstance(c, _Sym) and c.text != "c->kK":
+                setup.append(f"c->k[{len(setup)}] = {c.text};")
+                c = _Sym(f"c->k[{len(setup) - 1}]")
+            row.append((c, e))
+        forces.append(row)
+    return setup, forces, len(setup)
+
+
+def _c_body() -> tuple[list[str], list[str]]:
+    """The C twin of _rhs_body: statements over s3..s14 and the inputs, the 15 x_dot
+    expressions; returns 1 with *theta set when the pitch reaches the singularity."""
+    _, forces, _ = _c_parts()
+    names = _FORCE_NAMES
+    L = [
+        "const double uu = s6, vv = s7, ww = s8, pp = s9, qq = s10, rr = s11;",
+        "const double cf = cos(s3), sf = sin(s3), ct = cos(s4), st = sin(s4);",
+        "const double cp = cos(s5), sp = sin(s5);",
+        "double ctsf, ctcf, stsf, stcf, r00, r01, r02, r10, r11, r12, ur, vr, wr, tx, ty, tz;",
+        "double aur, avr, awr, ap, aq, ar, dr, ds, n, T, u2, X, Y, Z, K, Mm, N, tt, sq;",
+        f"if (!(fabs(ct) > {_COS_LIMIT!r})) {{",
+        "    *theta = s4;",
+        "    return 1;",
+        "}",
+        "ctsf = ct * sf; ctcf = ct * cf; stsf = st * sf; stcf = st * cf;",
+        "r00 = cp * ct; r01 = cp * stsf - sp * cf; r02 = sp * sf + cp * stcf;",
+        "r10 = sp * ct; r11 = cp * cf + sp * stsf; r12 = sp * stcf - cp * sf;",
+        "if (cN != 0.0 || cE != 0.0 || cD != 0.0) {",
+        "    const double ucb = r00 * cN + r10 * cE - st * cD;",
+        "    const double vcb = r01 * cN + r11 * cE + ctsf * cD;",
+        "    const double wcb = r02 * cN + r12 * cE + ctcf * cD;",
+        "    ur = uu - ucb; vr = vv - vcb; wr = ww - wcb;",
+        "    tx = qq * wcb - rr * vcb; ty = rr * ucb - pp * wcb; tz = pp * vcb - qq * ucb;",
+        "} else {",
+        "    ur = uu; vr = vv; wr = ww;",
+        "    tx = ty = tz = 0.0;",
+        "}",
+        "aur = fabs(ur); avr = fabs(vr); awr = fabs(wr);",
+        "ap = fabs(pp); aq = fabs(qq); ar = fabs(rr);",
+        "if (c->fin_lag) { dr = s12; ds = s13; } else { dr = dr_cmd; ds = ds_cmd; }",
+        "n = c->prop_lag ? s14 : n_cmd;",
+        "T = c->kT * n * fabs(n);",
+        "if (T > c->thrust_limit) {",
+        "    T = c->thrust_limit;",
+        "} else if (T < -c->thrust_limit) {",
+        "    T = -c->thrust_limit;",
+        "}",
+        "u2 = ur * ur;",
+    ]
+    for name, terms in zip(names, forces, strict=True):
+        L.append(f"{name} = {_sum_code(terms)};")
+    L.append("tt = st / ct; sq = sf * qq + cf * rr;")
+    out = list(_KINEMATICS)
+    out += [_sum_code([(_Sym(f"c->mi[{i}][{j}]"), names[j]) for j in range(6)])
+            for i in range(6)]
+    out += ["c->fin_lag ? (dr_cmd - dr) * c->inv_fin_tc : 0.0",
+            "c->fin_lag ? (ds_cmd - ds) * c->inv_fin_tc : 0.0",
+            "c->prop_lag ? (n_cmd - n) * c->inv_prop_tc : 0.0"]
+    return L, out
+
+
+C_HEADER_NAME = "remus6dof_rhs.h"
+
+
+def c_rhs_header() -> str:
+    """remus6dof_rhs.h: the folded-constant record and the RK4 of the native RemusPlant."""
+    _, _, nk = _c_parts()
+    return f"""/* Generated by remus_cosim.plant.remus6dof (c_rhs_header); do not edit. */
+#ifndef REMUS6DOF_RHS_H
+#define REMUS6DOF_RHS_H
+
+#include "remus_params.h"
+
+#define REMUS6DOF_NK {nk}
+
+/* What the Python fast path inlines as constants, folded at setup in the same order. */
+typedef struct {{
+    double k[REMUS6DOF_NK]; /* coefficients of the generalised forces, generator order */
+    double mi[6][6];        /* M^-1 per decoupled block (filled by the caller) */
+    double kT, kK, thrust_limit, fin_limit, inv_fin_tc, inv_prop_tc;
+    int fin_lag, prop_lag;  /* fin_time_constant > 0, prop_time_constant > 0 */
+}} Remus6dofCoef;
+
+/* Every field but mi, from the coefficients p. */
+void remus6dof_coef(const RemusParams *p, Remus6dofCoef *c);
+
+/* nsub classical RK4 steps of h / nsub on x (15 states), inputs u (12) held: the Python
+ * fast_rk4_source. Returns 0, or 1 (x unchanged, *theta = the pitch) when a stage reached
+ * the Euler singularity. */
+int remus6dof_rk4(const Remus6dofCoef *c, double x[15], const double u[12], double h,
+                  long nsub, double *theta);
+
+#endif
+"""
+
+
+def c_rhs_source() -> str:
+    """remus6dof_rhs.c: remus6dof_coef and remus6dof_rk4 (the fast_rk4_source of the Python,
+    statement for statement, with the coefficients read from a Remus6dofCoef)."""
+    setup, _, _ = _c_parts()
+    body, out = _c_body()
+    L = ["/* Generated by remus_cosim.plant.remus6dof (c_rhs_source); do not edit. */",
+         f'#include "{C_HEADER_NAME}"', "", "#include <math.h>", "",
+         "void remus6dof_coef(const RemusParams *p, Remus6dofCoef *c) {",
+         *_indent(setup, 4),
+         "    c->kT = p->X_prop_nominal / (p->rpm_nominal * p->rpm_nominal);",
+         "    c->kK = p->K_prop / p->X_prop_nominal;",
+         "    c->thrust_limit = p->thrust_limit;",
+         "    c->fin_limit = p->fin_limit;",
+         "    c->fin_lag = p->fin_time_constant > 0.0;",
+         "    c->prop_lag = p->prop_time_constant > 0.0;",
+         "    c->inv_fin_tc = c->fin_lag ? 1.0 / p->fin_time_constant : 0.0;",
+         "    c->inv_prop_tc = c->prop_lag ? 1.0 / p->prop_time_constant : 0.0;",
+         "}", "",
+         "int remus6dof_rk4(const Remus6dofCoef *c, double x[15], const double u[12], double h,",
+         "                  long nsub, double *theta) {",
+         "    const double lim = c->fin_limit;",
+         "    double dr_cmd = u[0], ds_cmd = u[1];",
+         "    const double n_cmd = u[2];",
+         "    const double tX = u[3], tY = u[4], tZ = u[5], tK = u[6], tM = u[7], tN = u[8];",
+         "    const double cN = u[9], cE = u[10], cD = u[11];",
+         "    const double dt = h / (double)nsub, hdt = 0.5 * dt, sixth = dt / 6.0;",
+         "    double " + ", ".join(f"x{i} = x[{i}]" for i in range(15)) + ";",
+         "    long it;",
+         "    dr_cmd = dr_cmd > lim ? lim : dr_cmd < -lim ? -lim : dr_cmd;",
+         "    ds_cmd = ds_cmd > lim ? lim : ds_cmd < -lim ? -lim : ds_cmd;",
+         "    for (it = 0; it < nsub; it++) {"]
+    for stage in range(1, 5):
+        L.append("        double " + ", ".join(f"k{stage}_{i}" for i in range(15)) + ";")
+    for stage, (prev, cf) in enumerate(((None, None), (1, "hdt"), (2, "hdt"), (3, "dt")),
+                                       start=1):
+        L.append("        {")
+        if prev is None:
+            L.append("            const double " + ", ".join(f"s{i} = x{i}" for i in range(3, 15))
+                     + ";")
+        else:
+            L.append("            const double " + ", ".join(
+                f"s{i} = x{i} + {cf} * k{prev}_{i}" for i in range(3, 15)) + ";")
+        L += _indent(body, 12)
+        L += [f"            k{stage}_{i} = {e};" for i, e in enumerate(out)]
+        L.append("        }")
+    L += [f"        x{i} += sixth * (k1_{i} + k4_{i} + 2.0 * (k2_{i} + k3_{i}));"
+          for i in range(15)]
+    L += ["    }", *(f"    x[{i}] = x{i};" for i in range(15)), "    return 0;", "}"]
+    return "\n".join(L) + "\n"

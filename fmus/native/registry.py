@@ -23,6 +23,33 @@ class NativeModel:
     generate: dict[str, Callable[[], str]] = field(default_factory=dict)
 
 
+
+
+def _remus6dof_rhs_c() -> str:
+    from remus_cosim.plant.remus6dof import c_rhs_source
+    return c_rhs_source()
+
+
+def _remus6dof_rhs_h() -> str:
+    from remus_cosim.plant.remus6dof import c_rhs_header
+    return c_rhs_header()
+
+
+def _remus_params_c() -> str:
+    from .remus_params_c import params_source
+    return params_source()
+
+
+def _remus_params_h() -> str:
+    from .remus_params_c import params_header
+    return params_header()
+
+
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "RemusPlant": NativeModel(
+        "remus_plant",
+        shared=("plant_common.c", "plant_common.h", "small_inverse.c", "small_inverse.h"),
+        generate={"remus6dof_rhs.c": _remus6dof_rhs_c, "remus6dof_rhs.h": _remus6dof_rhs_h,
+                  "remus_params.c": _remus_params_c, "remus_params.h": _remus_params_h}),
 }
