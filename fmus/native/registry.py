@@ -23,8 +23,6 @@ class NativeModel:
     generate: dict[str, Callable[[], str]] = field(default_factory=dict)
 
 
-
-
 def _remus6dof_rhs_c() -> str:
     from remus_cosim.plant.remus6dof import c_rhs_source
     return c_rhs_source()
