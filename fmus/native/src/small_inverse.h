@@ -1,9 +1,12 @@
 /* The inverse of a small dense matrix (n <= SMALL_INVERSE_MAX) as numpy.linalg.inv computes
- * it: LAPACK's dgesv on the identity, i.e. LU with partial pivoting (the first largest
- * |pivot|, the column below scaled by the pivot's reciprocal), then forward and back
- * substitution with the reciprocal of each diagonal entry. This is numpy's result bit for
- * bit for 2 x 2; for larger matrices the BLAS numpy links may sum in another order (a few
- * ulps). */
+ * it with the OpenBLAS numpy ships (LAPACK dgesv on the identity, OpenBLAS's own getf2 and
+ * trsm for x86-64): left-looking LU with partial pivoting (the first largest |pivot|, the
+ * column below scaled by the pivot's reciprocal; the U entries through OpenBLAS's ddot, which
+ * sums four products pairwise, the L entries by a plain sum), then the triangular solves in
+ * OpenBLAS's 4-row chunks: the rows already solved are subtracted with one fused
+ * multiply-add chain (its GEMM kernel), the rows within a chunk one by one, each diagonal
+ * entry applied as its reciprocal. Equal to numpy's result bit for bit for n = 1..6 there
+ * (tests/fmus/native/test_remus_plant.py); another BLAS may round a few entries differently. */
 #ifndef REMUS_SMALL_INVERSE_H
 #define REMUS_SMALL_INVERSE_H
 

@@ -11,12 +11,19 @@ kind's message, diverged steps discarded with it.
 
 from __future__ import annotations
 
+import ctypes
 import math
+import platform
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
+from remus_cosim import fmus as fmus_pkg
 from remus_cosim.fmus.build import build_fmu
 from remus_cosim.fmus.kinds import cached_fmus
 from remus_cosim.fmus.native.build import build_native_fmu, compiler_available
@@ -26,6 +33,20 @@ from remus_cosim.scenarios import SHIPPED_DIR
 from remus_cosim.scenarios.schema import load_scenario
 
 pytestmark = pytest.mark.fmu
+
+SRC = Path(fmus_pkg.__file__).parent / "native" / "src"
+
+
+def _numpy_openblas_x86_64() -> bool:
+    """numpy's BLAS is OpenBLAS on x86-64: the kernels whose summation order the C mirrors
+    (a 6 x 6 matrix-vector product, dgesv's LU and triangular solves)."""
+    cfg = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
+    return platform.machine() in ("x86_64", "AMD64") and "openblas" in cfg["name"].lower()
+
+
+SAME_BLAS = pytest.mark.skipif(not _numpy_openblas_x86_64(),
+                               reason="numpy's BLAS is not OpenBLAS on x86-64: the python kind "
+                                      "may round a few ulps otherwise (1e-9 still holds)")
 
 RTOL, FLOOR = 1e-9, 1e-12
 RECORD_STOP = 20.0  # s of each recorded closed-loop run
@@ -144,6 +165,60 @@ CASES = {
                        "nu0_through_water": True},
     "paper_steering_override": {"dynamics": "paper_steering", "Y_uv": -30.0, "m": 40.0},
 }
+
+
+@SAME_BLAS
+@pytest.mark.parametrize("name", ["remus6dof_depth_heading", "paper_diving"])
+def test_recorded_inputs_give_the_python_numbers_bit_for_bit(remus_plant_kinds,
+                                                            remus_plant_recorded, name):
+    """Same operations in the same order: not a single bit differs (J(eta) nu summed as
+    numpy's BLAS kernel sums it, M^-1 as its dgesv computes it)."""
+    start, h, rows = remus_plant_recorded[name]
+    assert _drive(remus_plant_kinds, start, h, rows[:600]) == 0.0
+
+
+@SAME_BLAS
+def test_a_full_mass_matrix_block_gives_the_python_numbers_bit_for_bit(remus_plant_kinds):
+    """Every offset nonzero couples M into one 6 x 6 block (numpy inverts it with LAPACK)."""
+    assert _drive(remus_plant_kinds, CASES["6dof_offsets_override"], 0.01, _off_nominal()) == 0.0
+
+
+@pytest.fixture(scope="module")
+def small_inverse_lib(tmp_path_factory):
+    cc = shutil.which("gcc") or shutil.which("cc")
+    cmd = [cc] if cc else [sys.executable, "-m", "ziglang", "cc"]
+    so = tmp_path_factory.mktemp("small_inverse") / "libsmall_inverse.so"
+    subprocess.run([*cmd, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC",
+                    "-ffp-contract=off", "-shared", str(SRC / "small_inverse.c"), "-o", str(so),
+                    "-lm"], check=True, capture_output=True, text=True)
+    return ctypes.CDLL(str(so))
+
+
+def _c_inverse(lib, a):
+    n = a.shape[0]
+    m, out = np.zeros((6, 6)), np.zeros((6, 6))
+    m[:n, :n] = a
+    status = lib.small_inverse(n, m.ctypes.data_as(ctypes.c_void_p),
+                               out.ctypes.data_as(ctypes.c_void_p))
+    return status, out[:n, :n]
+
+
+@SAME_BLAS
+@pytest.mark.parametrize("n", range(1, 7))
+def test_small_inverse_is_numpys_inverse_bit_for_bit(small_inverse_lib, n):
+    rng = np.random.default_rng(n)
+    for k in range(400):
+        a = rng.standard_normal((n, n)) * rng.choice([1e-3, 1.0, 30.0], size=(n, n))
+        if k % 3 == 0:
+            a[rng.random((n, n)) < 0.3] = 0.0  # structural zeros, some singular
+        try:
+            want = np.linalg.inv(a)
+        except np.linalg.LinAlgError:
+            assert _c_inverse(small_inverse_lib, a)[0] == 1
+            continue
+        status, got = _c_inverse(small_inverse_lib, a)
+        assert status == 0
+        np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("case", list(CASES))
