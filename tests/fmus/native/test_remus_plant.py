@@ -28,6 +28,7 @@ from remus_cosim.fmus.build import build_fmu
 from remus_cosim.fmus.kinds import cached_fmus
 from remus_cosim.fmus.native.build import build_native_fmu, compiler_available
 from remus_cosim.fmus.testing import Instance, free_all
+from remus_cosim.plant.params import DATA_DIR
 from remus_cosim.runner.master import master_for
 from remus_cosim.scenarios import SHIPPED_DIR
 from remus_cosim.scenarios.schema import load_scenario
@@ -64,37 +65,43 @@ def remus_plant_kinds(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def remus_plant_recorded(tmp_path_factory):
-    """Scenario -> (plant start values, h, [{plant input: value}] per step) from python-kind
-    closed-loop runs."""
+def remus_plant_scenario_fmus(tmp_path_factory):
+    """A python-kind FMU folder for the closed loops (plant, controller, reference)."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("REMUS_COSIM_FMU_CACHE", str(tmp_path_factory.mktemp("cache")))
-        fmu_dir = cached_fmus(["RemusPlant", "RbfSmcController", "Reference"], kind="python")
-        out = {}
-        for name in ("remus6dof_depth_heading", "paper_diving", "paper_steering_current"):
-            sc = load_scenario(SHIPPED_DIR / f"{name}.toml",
-                               overrides=[f"simulation.stop={RECORD_STOP}"], fmu_dir=fmu_dir)
-            master, fmus = master_for(sc)
-            try:
-                result = master.run(catch_signals=False)
-            finally:
-                fmus.close()
-            assert result.status == "completed", result.message
-            cols = {c: i for i, c in enumerate(result.columns)}
-            feeds = []  # (result column, plant input)
-            for c in sc.connections:
-                if c.to.startswith("plant.") and c.from_ in cols:
-                    feeds.append((c.from_, c.to.removeprefix("plant.")))
-                elif c.to.startswith("plant.") and f"{c.from_}[1]" in cols:
-                    i = 1
-                    while f"{c.from_}[{i}]" in cols:
-                        feeds.append((f"{c.from_}[{i}]", f"{c.to.removeprefix('plant.')}[{i}]"))
-                        i += 1
-            assert feeds, f"{name}: no recorded plant input"
-            rows = [{inp: float(result.values[k, cols[col]]) for col, inp in feeds}
-                    for k in range(result.n_rows)]
-            start = dict(sc.components["plant"].start)
-            out[name] = (start, sc.simulation.step, rows)
+        return cached_fmus(["RemusPlant", "RbfSmcController", "Reference"], kind="python")
+
+
+@pytest.fixture(scope="module")
+def remus_plant_recorded(remus_plant_scenario_fmus):
+    """Scenario -> (plant start values, h, [{plant input: value}] per step) from python-kind
+    closed-loop runs."""
+    fmu_dir = remus_plant_scenario_fmus
+    out = {}
+    for name in ("remus6dof_depth_heading", "paper_diving", "paper_steering_current"):
+        sc = load_scenario(SHIPPED_DIR / f"{name}.toml",
+                           overrides=[f"simulation.stop={RECORD_STOP}"], fmu_dir=fmu_dir)
+        master, fmus = master_for(sc)
+        try:
+            result = master.run(catch_signals=False)
+        finally:
+            fmus.close()
+        assert result.status == "completed", result.message
+        cols = {c: i for i, c in enumerate(result.columns)}
+        feeds = []  # (result column, plant input)
+        for c in sc.connections:
+            if c.to.startswith("plant.") and c.from_ in cols:
+                feeds.append((c.from_, c.to.removeprefix("plant.")))
+            elif c.to.startswith("plant.") and f"{c.from_}[1]" in cols:
+                i = 1
+                while f"{c.from_}[{i}]" in cols:
+                    feeds.append((f"{c.from_}[{i}]", f"{c.to.removeprefix('plant.')}[{i}]"))
+                    i += 1
+        assert feeds, f"{name}: no recorded plant input"
+        rows = [{inp: float(result.values[k, cols[col]]) for col, inp in feeds}
+                for k in range(result.n_rows)]
+        start = dict(sc.components["plant"].start)
+        out[name] = (start, sc.simulation.step, rows)
     return out
 
 
@@ -224,6 +231,33 @@ def test_small_inverse_is_numpys_inverse_bit_for_bit(small_inverse_lib, n):
 @pytest.mark.parametrize("case", list(CASES))
 def test_off_nominal_inputs_give_the_python_numbers(remus_plant_kinds, case):
     assert _drive(remus_plant_kinds, CASES[case], 0.01, _off_nominal()) <= RTOL
+
+
+def test_a_scenario_parameter_file_reaches_the_native_coefficients(remus_plant_kinds,
+                                                                   remus_plant_scenario_fmus,
+                                                                   tmp_path):
+    """The scenario key parameter_file sets the coefficient parameters: both kinds take them
+    (a run that differs from the default set's)."""
+    text = (DATA_DIR / "prestero2001.toml").read_text()
+    text = text.replace("value = -131.0,", "value = -400.0,").replace("value = 30.48,",
+                                                                       "value = 31.5,")
+    (tmp_path / "mine.toml").write_text(text)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text((SHIPPED_DIR / "remus6dof_depth_heading.toml").read_text())
+    sc = load_scenario(scenario, overrides=[f"plant.parameter_file={tmp_path / 'mine.toml'}"],
+                       fmu_dir=remus_plant_scenario_fmus)
+    start = dict(sc.binding.starts["plant"])  # the scalar start values the master sets
+    assert start["m"] == 31.5 and start["Y_vabsv"] == -400.0
+    rows = _off_nominal(150)
+    assert _drive(remus_plant_kinds, start, 0.01, rows) <= RTOL
+    own = Instance(remus_plant_kinds["native"], start_values=start)
+    dflt = Instance(remus_plant_kinds["native"])
+    try:
+        for inst in (own, dflt):
+            inst.run(50, 0.01, rows[0])
+        assert not np.array_equal(_values(own), _values(dflt))
+    finally:
+        free_all([own, dflt])
 
 
 def test_parameter_set_changes_the_numbers_in_both_kinds(remus_plant_kinds):
