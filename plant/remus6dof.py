@@ -883,6 +883,8 @@ def c_rhs_header() -> str:
 #include "remus_params.h"
 
 #define REMUS6DOF_NK {nk}
+/* |cos(theta)| must exceed this (THETA_LIMIT = 89 deg): the Euler-angle singularity check */
+#define REMUS6DOF_COS_LIMIT {_COS_LIMIT!r}
 
 /* What the Python fast path inlines as constants, folded at setup in the same order. */
 typedef struct {{

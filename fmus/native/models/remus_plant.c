@@ -16,7 +16,7 @@ typedef char coefficient_block_check[VR_thrust_limit - VR_m == REMUS_N_COEFFICIE
 #define N6 15    /* 6dof states */
 #define NPAPER 12 /* paper model states */
 
-/* plant.remus6dof.THETA_LIMIT = radians(89) and its cosine, as the Python computes them */
+/* math.degrees' factor */
 #define RAD_TO_DEG (180.0 / 3.141592653589793)
 
 static int n_states(const Instance *inst) {
@@ -30,10 +30,7 @@ static void theta_message(char *buf, size_t size, double theta) {
              theta * RAD_TO_DEG);
 }
 
-static int theta_ok(double theta) {
-    /* plant.remus6dof._COS_LIMIT, the literal the generator writes */
-    return fabs(cos(theta)) > 0.017452406437283376;
-}
+static int theta_ok(double theta) { return fabs(cos(theta)) > REMUS6DOF_COS_LIMIT; }
 
 /* RemusPlant.params: the chosen set, each coefficient parameter left at its start value (the
  * default set's) taking the set's value; then RemusParams' checks. */
