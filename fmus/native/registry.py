@@ -25,4 +25,6 @@ class NativeModel:
 
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "RemusFossenPlant": NativeModel("remus_fossen_plant",
+                                    shared=("plant_common.c", "plant_common.h")),
 }

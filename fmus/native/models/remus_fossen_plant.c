@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "model.h"
+#include "plant_common.h"
 
 #define PI 3.14159265358979323846
 #define LAG_SUBSTEP_RATIO 2.5 /* RK4 is stable on x_dot = -x/T for h < 2.785 T */
@@ -41,22 +42,6 @@ static double row_dot_gemv(const double a[3], const double x[3]) {
 /* numpy's A.T @ x and v.dot(v) for three entries: (a0 x0 + a1 x1) + a2 x2, no fused step */
 static double dot3_seq(double a0, double a1, double a2, const double x[3]) {
     return a0 * x[0] + a1 * x[1] + a2 * x[2];
-}
-
-/* R(Theta) = Rz(psi) Ry(theta) Rx(phi), body to NED (plant/fossen.py rotation_zyx) */
-static void rotation_zyx(double phi, double theta, double psi, double R[9]) {
-    double cphi = cos(phi), sphi = sin(phi);
-    double cth = cos(theta), sth = sin(theta);
-    double cpsi = cos(psi), spsi = sin(psi);
-    R[0] = cpsi * cth;
-    R[1] = -spsi * cphi + cpsi * sth * sphi;
-    R[2] = spsi * sphi + cpsi * cphi * sth;
-    R[3] = spsi * cth;
-    R[4] = cpsi * cphi + sphi * sth * spsi;
-    R[5] = -cpsi * sphi + sth * spsi * cphi;
-    R[6] = -sth;
-    R[7] = cth * sphi;
-    R[8] = cth * cphi;
 }
 
 /* ------------------------------------------------------------------ model matrices */
@@ -265,10 +250,14 @@ typedef struct {
 
 #define RHS_OK 0
 #define RHS_SINGULAR 1  /* theta at the Euler singularity */
-#define RHS_NOT_FINITE 2 /* the cross-flow station index of a non-finite flow */
+/* Where Python raises on a non-finite intermediate value, so the step fails with its message
+ * (the C functions would return NaN and the step would be discarded all the same): */
+#define RHS_NOT_FINITE 2 /* math.ceil of the cross-flow station index of a NaN flow */
+#define RHS_DOMAIN 3     /* math.cos / math.sin of an infinite angle */
+#define RHS_ZERO_DIV 4   /* a float division by zero in crossflow_integrals */
 
 /* Exact int |s| s dx and int x |s| s dx over [-L/2, L/2], s = v_r + x r (crossflow_integrals) */
-static void crossflow_integrals(double v_r, double r, double h, double *I0, double *I1) {
+static int crossflow_integrals(double v_r, double r, double h, double *I0, double *I1) {
     if (fabs(v_r) >= fabs(r) * h) {
         double h3 = h * h * h;
         if (v_r >= 0.0) {
@@ -278,25 +267,32 @@ static void crossflow_integrals(double v_r, double r, double h, double *I0, doub
             *I0 = -2.0 * h * v_r * v_r - 2.0 * h3 * r * r / 3.0;
             *I1 = -4.0 * h3 * v_r * r / 3.0;
         }
-        return;
+        return RHS_OK;
     }
+    /* reached with r == 0 (or r * r == 0) only when v_r is NaN or tiny: Python divides by 0 */
+    if (3.0 * r == 0.0 || r * r == 0.0) return RHS_ZERO_DIV;
     double s1 = v_r - r * h, s2 = v_r + r * h;
     double g1 = s1 * s1 * fabs(s1), g2 = s2 * s2 * fabs(s2);
     *I0 = (g2 - g1) / (3.0 * r);
     *I1 = ((g2 * s2 - g1 * s1) / 4.0 - v_r * (g2 - g1) / 3.0) / (r * r);
+    return RHS_OK;
 }
 
 /* x_dot of the 15-state model (plant/fossen.py _rhs), term for term */
 static int fossen_rhs(const FossenModel *c, const FossenInputs *u, const double x[15],
-                      double xd[15]) {
+                      double xd[15], double *theta_out) {
     const double *Mi = c->Minv;
     double phi = x[3], theta = x[4], psi = x[5];
     double uu = x[6], v = x[7], w = x[8], p = x[9], q = x[10], r = x[11];
     double rud = x[12], stern = x[13], rpm = x[14];
+    if (isinf(phi) || isinf(theta) || isinf(psi)) return RHS_DOMAIN;
     double cphi = cos(phi), sphi = sin(phi);
     double cth = cos(theta), sth = sin(theta);
     double cpsi = cos(psi), spsi = sin(psi);
-    if (fabs(cth) < 1e-9) return RHS_SINGULAR;
+    if (fabs(cth) < 1e-9) {
+        *theta_out = theta;
+        return RHS_SINGULAR;
+    }
     double R11 = cpsi * cth, R12 = -spsi * cphi + cpsi * sth * sphi;
     double R13 = spsi * sphi + cpsi * cphi * sth;
     double R21 = spsi * cth, R22 = cpsi * cphi + sphi * sth * spsi;
@@ -353,7 +349,8 @@ static int fossen_rhs(const FossenModel *c, const FossenInputs *u, const double 
     /* cross-flow drag, horizontal plane: Fossen's station sum, or the exact integral */
     if (c->cf_n == 0) {
         double I0, I1;
-        crossflow_integrals(vr, r, c->half_L, &I0, &I1);
+        int st = crossflow_integrals(vr, r, c->half_L, &I0, &I1);
+        if (st != RHS_OK) return st;
         Y += c->cf_k * I0;
         N += c->cf_k * I1;
     } else {
@@ -455,20 +452,20 @@ static int fossen_rhs(const FossenModel *c, const FossenInputs *u, const double 
 
 /* Classical RK4 on the 15 states (plant/fossen.py rk4_advance), into x_out */
 static int rk4_advance(const FossenModel *c, const FossenInputs *u, const double x0[15],
-                       double h, int substeps, double x_out[15]) {
+                       double h, int substeps, double x_out[15], double *theta_out) {
     double dt = h / (double)substeps;
     double half = 0.5 * dt, sixth = dt / 6.0;
     double x[15], xs[15], k1[15], k2[15], k3[15], k4[15];
     int st;
     memcpy(x, x0, sizeof x);
     for (int s = 0; s < substeps; ++s) {
-        if ((st = fossen_rhs(c, u, x, k1)) != RHS_OK) return st;
+        if ((st = fossen_rhs(c, u, x, k1, theta_out)) != RHS_OK) return st;
         for (int i = 0; i < 15; ++i) xs[i] = x[i] + half * k1[i];
-        if ((st = fossen_rhs(c, u, xs, k2)) != RHS_OK) return st;
+        if ((st = fossen_rhs(c, u, xs, k2, theta_out)) != RHS_OK) return st;
         for (int i = 0; i < 15; ++i) xs[i] = x[i] + half * k2[i];
-        if ((st = fossen_rhs(c, u, xs, k3)) != RHS_OK) return st;
+        if ((st = fossen_rhs(c, u, xs, k3, theta_out)) != RHS_OK) return st;
         for (int i = 0; i < 15; ++i) xs[i] = x[i] + dt * k3[i];
-        if ((st = fossen_rhs(c, u, xs, k4)) != RHS_OK) return st;
+        if ((st = fossen_rhs(c, u, xs, k4, theta_out)) != RHS_OK) return st;
         for (int i = 0; i < 15; ++i) x[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
     }
     memcpy(x_out, x, sizeof x);
@@ -477,40 +474,42 @@ static int rk4_advance(const FossenModel *c, const FossenInputs *u, const double
 
 /* prepare_inputs: the commands clipped to the actuator limits, in the project's signs */
 static void prepare_inputs(const Instance *inst, FossenInputs *u) {
-    const double *v = inst->v;
     const FossenModel *c = &inst->s.c;
+    PlantInputs in;
     double lim = c->fin_limit;
-    u->rud_c = py_min(py_max(v[VR_rudder], -lim), lim);
-    u->stern_c = py_min(py_max(v[VR_stern_plane], -lim), lim);
-    u->rpm_c = py_min(py_max(v[VR_propeller_rpm], c->rpm_min), c->rpm_max);
-    for (int i = 0; i < 6; ++i) u->tau[i] = v[VR_tau_ext_1 + i];
-    for (int i = 0; i < 3; ++i) u->cur[i] = v[VR_current_ned_1 + i];
+    plant_read_inputs(inst, &in);
+    u->rud_c = py_min(py_max(in.rudder, -lim), lim);
+    u->stern_c = py_min(py_max(in.stern_plane, -lim), lim);
+    u->rpm_c = py_min(py_max(in.propeller_rpm, c->rpm_min), c->rpm_max);
+    memcpy(u->tau, in.tau_ext, sizeof u->tau);
+    memcpy(u->cur, in.current_ned, sizeof u->cur);
 }
 
 /* ------------------------------------------------------------------ outputs */
 
-/* FossenRemus100Plant.outputs written into the output ports (PlantSlave.write_outputs) */
+/* FossenRemus100Plant.outputs: eta_dot = [R nu[:3], T nu[3:]], nu_r = nu[:3] - R^T v_c,
+ * speed = sqrt(nu_r . nu_r), written into the output ports (PlantSlave.write_outputs) */
 static void write_outputs(Instance *inst, const double x[15]) {
-    double *v = inst->v;
-    const double *nu = x + 6, *cur = v + VR_current_ned_1;
-    double R[9], T[9], vr[3];
+    const double *nu = x + 6, *cur = inst->v + VR_current_ned_1;
+    double R[3][3], T[3][3], vr[3];
     double phi = x[3], theta = x[4];
-    rotation_zyx(phi, theta, x[5], R);
+    PlantOutputs y;
+    plant_rotation(phi, theta, x[5], R);
     double cphi = cos(phi), sphi = sin(phi), cth = cos(theta), tth = tan(theta);
-    T[0] = 1.0, T[1] = sphi * tth, T[2] = cphi * tth;
-    T[3] = 0.0, T[4] = cphi, T[5] = -sphi;
-    T[6] = 0.0, T[7] = sphi / cth, T[8] = cphi / cth;
-    for (int i = 0; i < 6; ++i) v[VR_eta_1 + i] = x[i];
-    for (int i = 0; i < 6; ++i) v[VR_nu_1 + i] = nu[i];
-    for (int i = 0; i < 3; ++i) v[VR_eta_dot_1 + i] = row_dot_gemv(R + 3 * i, nu);
-    for (int i = 0; i < 3; ++i) v[VR_eta_dot_4 + i] = row_dot_gemv(T + 3 * i, nu + 3);
-    for (int i = 0; i < 3; ++i) vr[i] = nu[i] - dot3_seq(R[i], R[3 + i], R[6 + i], cur);
-    v[VR_depth] = x[2];
-    v[VR_speed] = sqrt(dot3_seq(vr[0], vr[1], vr[2], vr));
-    v[VR_u_water] = vr[0];
-    v[VR_rudder_actual] = x[12];
-    v[VR_stern_plane_actual] = x[13];
-    v[VR_propeller_rpm_actual] = x[14];
+    T[0][0] = 1.0, T[0][1] = sphi * tth, T[0][2] = cphi * tth;
+    T[1][0] = 0.0, T[1][1] = cphi, T[1][2] = -sphi;
+    T[2][0] = 0.0, T[2][1] = sphi / cth, T[2][2] = cphi / cth;
+    for (int i = 0; i < 6; ++i) y.eta[i] = x[i], y.nu[i] = nu[i];
+    for (int i = 0; i < 3; ++i) y.eta_dot[i] = row_dot_gemv(R[i], nu);
+    for (int i = 0; i < 3; ++i) y.eta_dot[3 + i] = row_dot_gemv(T[i], nu + 3);
+    for (int i = 0; i < 3; ++i) vr[i] = nu[i] - dot3_seq(R[0][i], R[1][i], R[2][i], cur);
+    y.depth = x[2];
+    y.speed = sqrt(dot3_seq(vr[0], vr[1], vr[2], vr));
+    y.u_water = vr[0];
+    y.rudder_actual = x[12];
+    y.stern_plane_actual = x[13];
+    y.propeller_rpm_actual = x[14];
+    plant_write_outputs(inst, &y);
 }
 
 /* ------------------------------------------------------------------ parameters */
@@ -622,15 +621,7 @@ int model_setup(Instance *inst) {
     }
     /* FossenRemus100Plant.initial_state: [eta0, nu0, 0, 0, 0] */
     double x[15] = {0};
-    for (int i = 0; i < 6; ++i) x[i] = v[VR_eta0_1 + i];
-    for (int i = 0; i < 6; ++i) x[6 + i] = v[VR_nu0_1 + i];
-    if (v[VR_nu0_through_water] != 0.0) {
-        /* nu0 += current_body(eta0, current_ned): R(Theta0)^T v_c, numpy's order */
-        double R[9];
-        const double *cur = v + VR_current_ned_1;
-        rotation_zyx(x[3], x[4], x[5], R);
-        for (int i = 0; i < 3; ++i) x[6 + i] += dot3_seq(R[i], R[3 + i], R[6 + i], cur);
-    }
+    plant_initial_eta_nu(inst, x, x + 6);
     if (fabs(cos(x[4])) < 1e-6) {
         fmu_log_error(inst, "initialization failed: FossenRemus100Plant.initial_state: eta0[4] "
                       "(theta) at +/-90 deg is the Euler-angle singularity");
@@ -645,50 +636,41 @@ int model_setup(Instance *inst) {
 int model_step(Instance *inst, double t, double h) {
     const FossenModel *c = &inst->s.c;
     int substeps = (int)inst->v[VR_substeps];
-    double limit = inst->v[VR_divergence_limit];
-    char ta[32], tb[32], tc[32];
-    fmt_real(ta, t);
-    fmt_real(tb, t + h);
+    char why[512], a[32], b[32];
     if (h / (double)substeps > c->max_substep) {
-        fmu_log_discard(inst, "plant step over [%s, %s] failed: FossenRemus100Plant.step: "
-                        "substep h/substeps = %.4g s exceeds %.4g s (RK4 would be unstable on "
-                        "the %.4g s actuator lag); raise substeps to at least %.0f", ta, tb,
-                        h / (double)substeps, c->max_substep,
-                        c->max_substep / LAG_SUBSTEP_RATIO, ceil(h / c->max_substep));
-        return MODEL_DISCARD;
+        snprintf(why, sizeof why, "FossenRemus100Plant.step: substep h/substeps = %.4g s "
+                 "exceeds %.4g s (RK4 would be unstable on the %.4g s actuator lag); raise "
+                 "substeps to at least %.0f", h / (double)substeps, c->max_substep,
+                 c->max_substep / LAG_SUBSTEP_RATIO, ceil(h / c->max_substep));
+        return plant_step_failed(inst, t, h, why);
     }
     FossenInputs u;
     prepare_inputs(inst, &u);
-    double x[15];
-    int st = rk4_advance(c, &u, inst->s.x, h, substeps, x);
+    double x[15], theta = 0.0;
+    int st = rk4_advance(c, &u, inst->s.x, h, substeps, x, &theta);
     if (st == RHS_SINGULAR) {
-        fmu_log_discard(inst, "plant step over [%s, %s] failed: Fossen REMUS 100: pitch theta "
-                        "is at the Euler singularity (+/-90 deg); J(eta) is undefined", ta, tb);
-        return MODEL_DISCARD;
+        snprintf(why, sizeof why, "Fossen REMUS 100: pitch theta = %s rad is at the Euler "
+                 "singularity (+/-90 deg); J(eta) is undefined", fmt_real(a, theta));
+        return plant_step_failed(inst, t, h, why);
     }
-    if (st != RHS_OK || !all_finite(x, 15)) {
-        int bad = 0;
-        while (bad < 14 && isfinite(x[bad])) ++bad;
-        if (st != RHS_OK)
-            fmu_log_discard(inst, "plant step over [%s, %s] failed: FossenRemus100Plant.step: "
-                            "the relative flow became non-finite within the step of %s s", ta,
-                            tb, fmt_real(tc, h));
-        else
-            fmu_log_discard(inst, "plant step over [%s, %s] failed: FossenRemus100Plant.step: "
-                            "state diverged at t = %s (non-finite entry %d) over a step of %s s",
-                            ta, tb, ta, bad, fmt_real(tc, h));
-        return MODEL_DISCARD;
+    if (st == RHS_NOT_FINITE)
+        return plant_step_failed(inst, t, h, "cannot convert float NaN to integer");
+    if (st == RHS_DOMAIN) return plant_step_failed(inst, t, h, "math domain error");
+    if (st == RHS_ZERO_DIV) return plant_step_failed(inst, t, h, "float division by zero");
+    if (!all_finite(x, 15)) { /* FossenRemus100Plant.step names every non-finite entry */
+        char list[128] = "[";
+        for (int i = 0, n = 0; i < 15; ++i)
+            if (!isfinite(x[i])) {
+                snprintf(a, sizeof a, "%s%d", n++ ? ", " : "", i);
+                strncat(list, a, sizeof list - strlen(list) - 2);
+            }
+        strncat(list, "]", sizeof list - strlen(list) - 1);
+        snprintf(why, sizeof why, "FossenRemus100Plant.step: state diverged at t = %s "
+                 "(non-finite entries %s) over a step of %s s", fmt_real(a, t), list,
+                 fmt_real(b, h));
+        return plant_step_failed(inst, t, h, why);
     }
-    /* the divergence limit on |nu| (PlantSlave.step): the first largest entry is named */
-    int imax = 0;
-    for (int i = 1; i < 6; ++i)
-        if (fabs(x[6 + i]) > fabs(x[6 + imax])) imax = i;
-    if (fabs(x[6 + imax]) > limit) {
-        char nv[32], lv[32];
-        fmu_log_discard(inst, "nu[%d] = %s exceeds divergence_limit = %s at t = %s", imax + 1,
-                        fmt_real(nv, x[6 + imax]), fmt_real(lv, limit), tb);
-        return MODEL_DISCARD;
-    }
+    if (plant_check_state(inst, x, 15, t, h) != MODEL_OK) return MODEL_DISCARD;
     memcpy(inst->s.x, x, sizeof x);
     write_outputs(inst, inst->s.x);
     return MODEL_OK;
