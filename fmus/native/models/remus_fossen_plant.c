@@ -72,8 +72,10 @@ static void matmul6(const double A[36], const double B[36], double C[36]) {
 
 /* np.linalg.inv(M): LAPACK dgesv(M, I), an LU factorisation with partial pivoting (the first
  * largest |pivot| in the column), the multipliers scaled by the pivot's reciprocal, then
- * forward and back substitution for each column of the identity. Returns 0 if M is singular
- * (numpy raises LinAlgError). */
+ * forward and back substitution for each column of the identity. Bit for bit numpy's for a CG
+ * offset in z only (the shipped vehicle); with x_g or y_g nonzero OpenBLAS's blocked
+ * left-looking factorisation rounds some entries differently (by an ulp or so). Returns 0 if
+ * M is singular (numpy raises LinAlgError). */
 static int invert6(const double M[36], double inv[36]) {
     double lu[36];
     int piv[6];
@@ -106,8 +108,9 @@ static int invert6(const double M[36], double inv[36]) {
         }
         for (int j = 0; j < 6; ++j) /* L y = P b, unit diagonal */
             for (int i = j + 1; i < 6; ++i) y[i] -= lu[6 * i + j] * y[j];
-        for (int j = 5; j >= 0; --j) { /* U z = y */
-            y[j] /= lu[6 * j + j];
+        for (int j = 5; j >= 0; --j) { /* U z = y, by the diagonal's reciprocal as OpenBLAS's
+                                          * trsm packs it */
+            y[j] *= 1.0 / lu[6 * j + j];
             for (int i = 0; i < j; ++i) y[i] -= lu[6 * i + j] * y[j];
         }
         for (int i = 0; i < 6; ++i) inv[6 * i + col] = y[i];
