@@ -70,48 +70,83 @@ static void matmul6(const double A[36], const double B[36], double C[36]) {
         }
 }
 
-/* np.linalg.inv(M): LAPACK dgesv(M, I), an LU factorisation with partial pivoting (the first
- * largest |pivot| in the column), the multipliers scaled by the pivot's reciprocal, then
- * forward and back substitution for each column of the identity. Bit for bit numpy's for a CG
- * offset in z only (the shipped vehicle); with x_g or y_g nonzero OpenBLAS's blocked
- * left-looking factorisation rounds some entries differently (by an ulp or so). Returns 0 if
- * M is singular (numpy raises LinAlgError). */
+/* np.linalg.inv(M) as numpy's OpenBLAS computes it: dgesv(M, I), which for a 6x6 matrix is
+ * the unblocked left-looking LU getf2 and the blocked triangular solves of getrs (blocks of 4
+ * and 2 rows, the Haswell kernels' unroll): the vector kernels' sums fused multiply-adds from
+ * zero, the scalar code's (dot products, row tails, the solve within a block) not fused; the
+ * diagonal applied as its reciprocal. Matched bit for bit against numpy on the mass matrices
+ * of this model (CG on or off the centre line, random sizes: tests/fmus/native).
+ * Returns 0 if M is singular (numpy raises LinAlgError). */
 static int invert6(const double M[36], double inv[36]) {
-    double lu[36];
+    double a[36]; /* a[6 * i + j]: row i, column j; L below the diagonal, U on and above */
     int piv[6];
-    memcpy(lu, M, sizeof lu);
+    memcpy(a, M, sizeof a);
     for (int j = 0; j < 6; ++j) {
-        int p = j;
-        double best = fabs(lu[6 * j + j]);
+        double b[6];
+        for (int i = 0; i < 6; ++i) b[i] = a[6 * i + j];
+        for (int i = 0; i < j; ++i) { /* the earlier row interchanges, on this column */
+            double tmp = b[i];
+            b[i] = b[piv[i]];
+            b[piv[i]] = tmp;
+        }
+        for (int i = 1; i < j; ++i) { /* U[0:j, j] = L[0:j, 0:j]^-1 b (dot products) */
+            double acc = 0.0;
+            for (int k = 0; k < i; ++k) acc += a[6 * i + k] * b[k];
+            b[i] -= acc;
+        }
+        /* b[j:] -= L[j:, 0:j] U[0:j, j] (gemv): rows in whole groups of 4 by the vector
+         * kernel (fused), the last (6 - j) mod 4 rows by its scalar tail (not fused) */
+        int tail = 6 - ((6 - j) & 3);
+        for (int i = j; i < 6 && j > 0; ++i) {
+            double acc = 0.0;
+            for (int k = 0; k < j; ++k)
+                acc = i >= tail ? acc + a[6 * i + k] * b[k] : fma(a[6 * i + k], b[k], acc);
+            b[i] -= acc;
+        }
+        int p = j; /* the first largest |b[i]| */
         for (int i = j + 1; i < 6; ++i)
-            if (fabs(lu[6 * i + j]) > best) best = fabs(lu[6 * i + j]), p = i;
+            if (fabs(b[i]) > fabs(b[p])) p = i;
         piv[j] = p;
-        if (lu[6 * p + j] == 0.0) return 0;
+        for (int i = 0; i < 6; ++i) a[6 * i + j] = b[i];
+        if (a[6 * p + j] == 0.0) return 0;
         if (p != j)
-            for (int k = 0; k < 6; ++k) {
-                double tmp = lu[6 * j + k];
-                lu[6 * j + k] = lu[6 * p + k];
-                lu[6 * p + k] = tmp;
+            for (int k = 0; k <= j; ++k) {
+                double tmp = a[6 * j + k];
+                a[6 * j + k] = a[6 * p + k];
+                a[6 * p + k] = tmp;
             }
-        double r = 1.0 / lu[6 * j + j];
-        for (int i = j + 1; i < 6; ++i) lu[6 * i + j] *= r;
-        for (int i = j + 1; i < 6; ++i)
-            for (int k = j + 1; k < 6; ++k) lu[6 * i + k] -= lu[6 * i + j] * lu[6 * j + k];
+        double r = 1.0 / a[6 * j + j];
+        for (int i = j + 1; i < 6; ++i) a[6 * i + j] *= r;
     }
     for (int col = 0; col < 6; ++col) {
         double y[6];
         for (int i = 0; i < 6; ++i) y[i] = i == col ? 1.0 : 0.0;
-        for (int j = 0; j < 6; ++j) { /* the row interchanges, in order */
+        for (int j = 0; j < 6; ++j) {
             double tmp = y[j];
             y[j] = y[piv[j]];
             y[piv[j]] = tmp;
         }
-        for (int j = 0; j < 6; ++j) /* L y = P b, unit diagonal */
-            for (int i = j + 1; i < 6; ++i) y[i] -= lu[6 * i + j] * y[j];
-        for (int j = 5; j >= 0; --j) { /* U z = y, by the diagonal's reciprocal as OpenBLAS's
-                                          * trsm packs it */
-            y[j] *= 1.0 / lu[6 * j + j];
-            for (int i = 0; i < j; ++i) y[i] -= lu[6 * i + j] * y[j];
+        /* L y = P e_col: rows 0..3, then rows 4..5 after the block update by rows 0..3 */
+        for (int i = 0; i < 4; ++i)
+            for (int k = i + 1; k < 4; ++k) y[k] -= y[i] * a[6 * k + i];
+        for (int rr = 4; rr < 6; ++rr) {
+            double acc = 0.0;
+            for (int k = 0; k < 4; ++k) acc = fma(a[6 * rr + k], y[k], acc);
+            y[rr] -= acc;
+        }
+        y[5] -= y[4] * a[6 * 5 + 4];
+        /* U z = y: rows 5..4, then rows 3..0 after the block update by rows 4..5 */
+        y[5] *= 1.0 / a[6 * 5 + 5];
+        y[4] -= y[5] * a[6 * 4 + 5];
+        y[4] *= 1.0 / a[6 * 4 + 4];
+        for (int rr = 0; rr < 4; ++rr) {
+            double acc = 0.0;
+            for (int k = 4; k < 6; ++k) acc = fma(a[6 * rr + k], y[k], acc);
+            y[rr] -= acc;
+        }
+        for (int i = 3; i >= 0; --i) {
+            y[i] *= 1.0 / a[6 * i + i];
+            for (int k = 0; k < i; ++k) y[k] -= y[i] * a[6 * k + i];
         }
         for (int i = 0; i < 6; ++i) inv[6 * i + col] = y[i];
     }
@@ -121,16 +156,19 @@ static int invert6(const double M[36], double inv[36]) {
 /* Fossen's cross-flow stations x_i = -L/2 + i L/n as weighted prefix sums (plant/fossen.py
  * crossflow_station_table): Qk[j] = dx sum_{i<j} x_i^k, the sum accumulated in station order.
  * j = n + 1 gives the totals Tk. */
-static double station(const FossenModel *c, int i) { return c->cf_x0 + (double)i * c->cf_dx; }
+/* Station indices run to n + 1 for an int n (an FMI Integer): long long keeps n + 1 exact. */
+static double station(const FossenModel *c, long long i) {
+    return c->cf_x0 + (double)i * c->cf_dx;
+}
 
-static void station_prefix(const FossenModel *c, int j, double q[4]) {
+static void station_prefix(const FossenModel *c, long long j, double q[4]) {
     if (c->cf_tabulated) {
         for (int k = 0; k < 4; ++k) q[k] = c->cf_Q[k][j];
         return;
     }
     for (int k = 0; k < 4; ++k) {
         double acc = 0.0;
-        for (int i = 0; i < j; ++i) acc += py_pow(station(c, i), (double)k);
+        for (long long i = 0; i < j; ++i) acc += py_pow(station(c, i), (double)k);
         q[k] = j == 0 ? 0.0 : acc * c->cf_dx;
     }
 }
@@ -154,7 +192,7 @@ static void crossflow_station_table(FossenModel *c, double length, int n) {
         }
         c->cf_tabulated = 1;
     } else {
-        station_prefix(c, n + 1, c->cf_T);
+        station_prefix(c, (long long)n + 1, c->cf_T);
     }
 }
 
@@ -357,7 +395,7 @@ static int fossen_rhs(const FossenModel *c, const FossenInputs *u, const double 
         Y += c->cf_k * I0;
         N += c->cf_k * I1;
     } else {
-        int ms = c->cf_n + 1, j;
+        long long ms = (long long)c->cf_n + 1, j;
         double kk, Q[4];
         if (r == 0.0) {
             j = 0;
@@ -366,7 +404,7 @@ static int fossen_rhs(const FossenModel *c, const FossenInputs *u, const double 
             double s = py_min(py_max(0.5 * (double)(ms - 1) - vr / r * c->cf_inv_dx, 0.0),
                               (double)ms);
             if (isnan(s)) return RHS_NOT_FINITE; /* Python: ceil(nan) raises */
-            j = (int)ceil(s);
+            j = (long long)ceil(s);
             kk = r > 0.0 ? c->cf_k : -c->cf_k;
         }
         station_prefix(c, j, Q);

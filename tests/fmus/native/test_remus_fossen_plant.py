@@ -16,6 +16,7 @@ import csv
 import json
 import math
 import shutil
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -291,3 +292,45 @@ def test_the_comparison_catches_a_diameter_changed_by_1e_8(fossen_kinds):
     finally:
         py.free()
         c.free()
+
+
+def _fma(a: float, b: float, c: float) -> float:
+    """a * b + c rounded once (math.fma needs Python 3.13)."""
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+def numpy_blas_is_the_mirrored_one() -> bool:
+    """numpy's 3x3 ``A @ x`` rounds as the OpenBLAS Haswell kernel the C mirrors.
+
+    The C writes numpy's products (the outputs' rotations, H^T M H, np.linalg.inv) in the
+    order and with the fused steps of numpy's OpenBLAS on x86-64; another BLAS or kernel
+    agrees to rounding only (the 1e-9 tests above), not bit for bit."""
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        A, x = rng.standard_normal((3, 3)), rng.standard_normal(3)
+        want = [_fma(A[i, 2], x[2], _fma(A[i, 0], x[0], A[i, 1] * x[1])) for i in range(3)]
+        if (A @ x).tolist() != want:
+            return False
+    return True
+
+
+def test_bit_for_bit_where_numpy_runs_the_mirrored_kernels(fossen_kinds, fossen_recording):
+    """Every output identical on the recording and with a CG off the centre line (the full
+    inverse mass matrix): a right-looking LU, or a division where OpenBLAS multiplies by the
+    reciprocal, changes the last bits of M^-1 and shows here, not at 1e-9."""
+    if not numpy_blas_is_the_mirrored_one():
+        pytest.skip("numpy's BLAS rounds 3x3 products differently from the mirrored kernels")
+    start, connections, rows = fossen_recording
+    runs = [(start, recorded_inputs(rows, connections), 0.01),
+            (CASES["cg_off_centre_line"][0], off_nominal_inputs(400, seed=9), 0.05)]
+    for start_values, inputs, h in runs:
+        py, c = pair(fossen_kinds, start_values)
+        try:
+            for k, u in enumerate(inputs):
+                py.step(h, u)
+                c.step(h, u)
+                a, b = py.outputs(), c.outputs()
+                assert a == b, (k, {n: (a[n], b[n]) for n in a if a[n] != b[n]})
+        finally:
+            py.free()
+            c.free()
