@@ -52,4 +52,6 @@ NATIVE_MODELS: dict[str, NativeModel] = {
         shared=("plant_common.c", "plant_common.h", "small_inverse.c", "small_inverse.h"),
         generate={"remus6dof_rhs.c": _remus6dof_rhs_c, "remus6dof_rhs.h": _remus6dof_rhs_h,
                   "remus_params.c": _remus_params_c, "remus_params.h": _remus_params_h}),
+    "RemusFossenPlant": NativeModel("remus_fossen_plant",
+                                    shared=("plant_common.c", "plant_common.h")),
 }
