@@ -29,4 +29,5 @@ CONTROLLER_SHARED = ("controller_common.c", "controller_common.h", "controller_t
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
     "PidController": NativeModel("pid_controller", shared=CONTROLLER_SHARED),
+    "RbfSmcController": NativeModel("rbf_smc_controller", shared=CONTROLLER_SHARED),
 }

@@ -3,8 +3,10 @@
 #ifndef REMUS_RBF_SMC_CONTROLLER_H
 #define REMUS_RBF_SMC_CONTROLLER_H
 
+#include "controller_types.h"
+
 /* Channels per mode: paper_steering 2, paper_diving 2, auv_6dof 3. */
-#define RBF_MAX_CHANNELS 3
+#define RBF_MAX_CHANNELS CTRL_MAX_CH
 /* Hidden nodes per channel network: the largest n_nodes the port table admits (max 1000). */
 #define RBF_MAX_NODES 1000
 /* Network inputs per channel: rbf_input "e_de" 2, "full" 5. */
@@ -12,9 +14,7 @@
 
 typedef struct {
     /* configuration, built by model_setup from the parameters */
-    int mode;                          /* ITEM_mode_* */
-    int n_ch;                          /* channels of the mode */
-    int ch[RBF_MAX_CHANNELS];          /* their eta indices (0-based) */
+    CtrlConfig cfg;                    /* mode, channels, tau_max, allocation, depth loop */
     int n_nodes;                       /* m, nodes per channel network */
     int full_input;                    /* rbf_input "full": 5 inputs divided by scale */
     double scale[RBF_MAX_INPUTS];      /* divisors of the "full" inputs */
@@ -24,24 +24,18 @@ typedef struct {
     double Kv[RBF_MAX_CHANNELS];
     double robust_gain[RBF_MAX_CHANNELS]; /* eps_N + b_d */
     double Gamma[RBF_MAX_CHANNELS];
-    double e_lo[RBF_MAX_CHANNELS];     /* clip of e inside s: -e_max (-inf: none) */
-    double e_hi[RBF_MAX_CHANNELS];     /* +e_max (+inf: none) */
-    int has_tau_max;                   /* some tau_max given (the others: the largest double) */
-    double tau_max[RBF_MAX_CHANNELS];
+    int has_e_max;                     /* e is clipped inside s (the Python's e_max not None) */
+    double e_max[RBF_MAX_CHANNELS];    /* INFINITY: no clip on that channel */
     int robust;                        /* ROBUST_* of the .c file */
     double phi;
     int leakage;                       /* LEAKAGE_* of the .c file */
     double sigma;
     double W_max;                      /* projection bound; 0: none */
-    int freeze;                        /* freeze_when_saturated */
-    int surge_water;                   /* auv_6dof: surge speed from u_water, not nu[1] */
-    double depth_lookahead, depth_theta_max, depth_ki;
-    double alloc_Y_uudr, alloc_N_uudr, alloc_Z_uuds, alloc_M_uuds, alloc_X_prop_nominal,
-        alloc_rpm_nominal, alloc_fin_limit, alloc_rpm_min, alloc_rpm_max, alloc_u_min;
     /* state: the weights, row k (channel k) at W[k * n_nodes], rows contiguous as the
-     * Python's (n_ch, m) array, and the depth loop's integral of z_d - z (auv_6dof) */
+     * Python's (n_ch, m) array, and the depth loop's integral of z_d - z (auv_6dof,
+     * ControllerState.filt[1]) */
     double W[RBF_MAX_CHANNELS * RBF_MAX_NODES];
-    double z_int;
+    double z_depth;
 } ModelState;
 
 #endif
