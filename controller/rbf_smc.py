@@ -82,7 +82,11 @@ def robust_shape(kind: str, s: np.ndarray, phi: float) -> np.ndarray:
     if kind == "sat":
         return np.clip(s / phi, -1.0, 1.0)
     if kind == "tanh":
-        return np.tanh(s / phi)
+        # libm's tanh per entry (math.tanh), not np.tanh: numpy's SIMD tanh of an array
+        # depends on the CPU (AVX2, AVX-512 or none) and differs from libm in the last bit,
+        # so the law's numbers would differ between machines and from the native kind
+        x = np.asarray(s / phi, dtype=float)
+        return np.array([math.tanh(v) for v in x.ravel().tolist()]).reshape(x.shape)
     if kind == "none":
         return np.zeros_like(s)
     raise ValueError(f"robust must be one of {ROBUST_TERMS}, got {kind!r}")
@@ -305,8 +309,8 @@ class RbfSmc:
         """``_step_arrays`` for rbf_input "e_de" without scale and no leakage, per channel
         on Python floats: the same operations in the same order on the same values
         (checked bit for bit, tests/controller/test_rbf_smc_fast.py). What stays in numpy:
-        exp of the activation batch and tanh of the robust term (numpy's SIMD exp/tanh
-        and libm's may differ in the last bit), the norm of W (BLAS dot). The max/min
+        exp of the activation batch (numpy's SIMD exp and libm's may differ in the last
+        bit), the norm of W (BLAS dot). The max/min
         below are written as numpy's np.maximum/np.minimum pick (the second operand on a
         tie, so 0.0 vs -0.0 as numpy; NaN propagated); a clip to +/-inf is the identity."""
         mode = self.mode
@@ -348,7 +352,7 @@ class RbfSmc:
                  for s in S]
         elif robust == "tanh":
             phi = self.phi
-            R = np.tanh(np.array([s / phi for s in S])).tolist()
+            R = [math.tanh(s / phi) for s in S]  # libm, as robust_shape
         elif robust == "sat":
             phi = self.phi
             R = []
