@@ -414,14 +414,12 @@ static int rbf_parameters(Instance *inst, ModelState *st)
         }
     }
     if ((st->robust == ROBUST_SAT || st->robust == ROBUST_TANH) && !(st->phi > 0.0)) {
-        fmu_log_error(inst, INIT_FAILED "parameter phi = %s: phi must be positive for "
-                      "robust='%s'", fmt_real(b1, st->phi),
-                      st->robust == ROBUST_SAT ? "sat" : "tanh");
+        fmu_log_error(inst, INIT_FAILED "phi must be positive for robust='%s', got %s",
+                      st->robust == ROBUST_SAT ? "sat" : "tanh", fmt_real(b1, st->phi));
         return MODEL_ERROR;
     }
     if (st->leakage != LEAKAGE_NONE && !(st->sigma > 0.0)) {
-        fmu_log_error(inst, INIT_FAILED "parameter sigma = %s: sigma must be positive with "
-                      "leakage='%s'", fmt_real(b1, st->sigma),
+        fmu_log_error(inst, INIT_FAILED "sigma must be positive with leakage='%s'",
                       st->leakage == LEAKAGE_SIGMA ? "sigma" : "e");
         return MODEL_ERROR;
     }

@@ -38,8 +38,9 @@ SOURCES = {"eta": "plant.eta", "eta_dot": "plant.eta_dot", "nu": "plant.nu",
            "eta_d": "reference.eta_d", "eta_d_dot": "reference.eta_d_dot",
            "eta_d_ddot": "reference.eta_d_ddot", "u_d": "reference.u_d",
            "u_water": "plant.u_water"}
-# shipped scenario -> simulated seconds recorded (each covers its manoeuvre's transient)
-RECORDED = {"paper_steering": 20.0, "paper_diving": 10.0, "remus6dof_depth_heading": 25.0}
+# shipped scenario -> simulated seconds recorded: the paper runs' transients, the 6-DOF run
+# past its depth and heading steps at 10 s
+RECORDED = {"paper_steering": 8.0, "paper_diving": 8.0, "remus6dof_depth_heading": 13.0}
 
 
 @pytest.fixture(scope="module")
@@ -223,7 +224,7 @@ def _id(case) -> str:
 @pytest.mark.parametrize("case", CASES, ids=[_id(c) for c in CASES])
 def test_native_kind_gives_the_python_kinds_outputs(kinds, recordings, case):
     rec, params = case
-    assert drive(kinds, params, recordings[rec], steps=800) <= RTOL
+    assert drive(kinds, params, recordings[rec]) <= RTOL
 
 
 def test_off_nominal_inputs(kinds):
@@ -290,37 +291,68 @@ def test_the_kinds_agree_bit_for_bit(kinds, recordings, case):
     assert drive(kinds, params, recordings[rec], steps=600) == 0.0
 
 
+# (bad parameters, words of the native kind's message, None: the python kind's message is the
+# same, else words of the python kind's)
 BAD = [
-    ({"Lambda": [-0.5, -1, -1, -1, -1, -1]}, "Lambda[1] = -0.5"),
-    ({"Lambda": [-1, 0.0, -1, -1, -1, -1]}, "Lambda"),
-    ({"Gamma": [-1, -0.25, -1, -1, -1, -1]}, "Gamma[2] = -0.25"),
-    ({"centre_span": -0.5}, "centre_span = -0.5"),
-    ({"widths": 0.0}, "widths"),
-    ({"robust": "sat", "phi": 0.0}, "phi"),
-    ({"leakage": "sigma", "sigma": 0.0}, "sigma"),
-    ({"rbf_input": "full", "rbf_input_scale": [1, 0, 1, 1, 1]}, "rbf_input_scale"),
-    ({"e_max": [-0.5, -1, -1, -1, -1, -1]}, "e_max[1] = -0.5"),
-    ({"n_nodes": 1001}, "n_nodes"),
-    ({"alloc_N_uudr": 1.0}, "N_uudr"),
-    ({"depth_lookahead": 0.0}, "lookahead"),
+    ({"Lambda": [-0.5, -1, -1, -1, -1, -1]}, "parameter Lambda[1] = -0.5 is negative", None),
+    ({"Gamma": [-1, -0.25, -1, -1, -1, -1]}, "parameter Gamma[2] = -0.25 is negative", None),
+    ({"centre_span": -0.5}, "parameter centre_span = -0.5 is negative", None),
+    ({"rbf_input": "full", "rbf_input_scale": [1, 0, 1, 1, 1]},
+     "parameter rbf_input_scale = [1.0, 0.0, 1.0, 1.0, 1.0] must be positive", None),
+    ({"e_max": [-0.5, -1, -1, -1, -1, -1]}, "parameter e_max[1] = -0.5 is negative", None),
+    ({"alloc_N_uudr": 1.0}, "N_uudr < 0", None),
+    ({"depth_lookahead": 0.0}, "DepthToPitch.lookahead must be a positive number", None),
+    ({"robust": "sat", "phi": 0.0}, "phi must be positive for robust='sat', got 0.0", None),
+    ({"leakage": "e", "sigma": 0.0}, "sigma must be positive with leakage='e'", None),
+    # the python kind words these with the library's arrays (numpy's formatting); the native
+    # kind names the parameter and its value
+    ({"Lambda": [-1, 0.0, -1, -1, -1, -1]}, "parameter Lambda[2] = 0.0: Lambda must be "
+     "positive", "Lambda must be positive, got [2. 0.]"),
+    ({"widths": 0.0}, "parameter widths = 0.0: widths must be positive",
+     "widths must be positive"),
+    ({"centre_span": 1e308, "n_nodes": 3}, "parameter centre_span = 1e+308: centres must be "
+     "finite", "centres must be finite"),
+    # the framework's check of the port table's max (both kinds)
+    ({"n_nodes": 1001}, "parameter n_nodes = 1001", None),
 ]
 
 
-@pytest.mark.parametrize("bad,named", BAD, ids=[n for _, n in BAD])
-def test_parameter_problems_are_refused_at_exit_initialization(kinds, bad, named):
+def _failure(f: Instance) -> list[str]:
+    return [m for _, _, m in f.messages if "initialization failed" in m]
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning",
+                            "ignore:invalid value encountered:RuntimeWarning")
+@pytest.mark.parametrize("bad,words,py_words", BAD, ids=[w[:40] for _, w, _ in BAD])
+def test_parameter_problems_are_refused_at_exit_initialization(kinds, bad, words, py_words):
+    """The native kind refuses with fmi2Error and its message; the python kind logs its own
+    (pythonfmu returns fmi2OK from there); both show NaN outputs."""
+    got = {}
     for kind in ("python", "native"):
-        f = Instance(kinds[kind], name=kind, initialize=False)
+        f = Instance(kinds[kind], name="controller", initialize=False)
         try:
             f.slave.setupExperiment(startTime=0.0)
             f.set(mode="paper_steering", **bad)
             f.slave.enterInitializationMode()
-            with pytest.raises(FMICallException):
+            try:
                 f.slave.exitInitializationMode()
-            text = f.log_text()
-            assert "initialization failed" in text and named in text, (kind, text)
-            assert math.isnan(f.get("tau")[0])  # the outputs show the failure
+                refused = False
+            except FMICallException:
+                refused = True
+            assert refused or kind == "python"
+            assert np.isnan(f.get("tau")).all() and math.isnan(f.get("W_norm"))
+            got[kind] = _failure(f)
+            # the refusal holds: a step is refused too
+            with pytest.raises(FMICallException):
+                f.slave.doStep(0.0, H)
         finally:
             f.free()
+    assert len(got["native"]) == 1 and words in got["native"][0], got
+    assert len(got["python"]) == 1, got
+    if py_words is None:
+        assert got["native"] == got["python"]
+    else:
+        assert py_words in got["python"][0], got
 
 
 def test_a_diverged_step_is_discarded_and_changes_nothing(kinds, recordings):
