@@ -12,8 +12,9 @@
  * The floating-point operations are those of the Python in the same order, so both kinds
  * give the same numbers: numpy's sum of a row (pairwise, 8 partial sums from 8 entries on)
  * and OpenBLAS's dot product of the weights with themselves (16 fused multiply-add lanes)
- * are written out below. The one known difference: numpy evaluates tanh on arrays with its
- * own SIMD code, which may differ from libm's tanh in the last bit (robust = "tanh"). */
+ * are written out below; exp, expm1 and tanh are libm's, as the Python's (numpy's exp of an
+ * array is libm's on x86-64 up to AVX2; its AVX-512 exp, and other BLAS kernels' summation
+ * orders, differ from these in the last bit). */
 #include <math.h>
 #include <stddef.h>
 
