@@ -23,12 +23,10 @@ import ast
 import hashlib
 import html
 import importlib
-import os
 import re
 import struct
 import sys
 import tempfile
-import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -354,9 +352,20 @@ def _checks(glibc: str, glibcxx: str, pre: str) -> str:
         ""])
 
 
+NATIVE_HOST_HTML = """<h2>What the host needs</h2>
+<p>Nothing but the platform's C runtime and libm: the model is C99, compiled into
+<code>binaries/</code>; Linux binaries need glibc 2.17 or later. <code>sources/</code> holds
+every file a tool needs to build it for another platform (listed in the modelDescription's
+SourceFiles).</p>"""
+
+
 def documentation_html(cls: type, needs: dict[str, str] | None = None,
-                       win64: bool = False) -> str:
-    """documentation/index.html: description, what the host needs, equations, port table."""
+                       win64: bool = False, kind: str = "python") -> str:
+    """documentation/index.html: description, what the host needs, equations, port table.
+
+    ``kind`` "python" (pythonfmu) or "native" (C, fmus/native): what the text says of the
+    build and of the host's needs.
+    """
     rows = []
     for vr, p in enumerate(cls.PORTS):
         rng = ""
@@ -371,6 +380,14 @@ def documentation_html(cls: type, needs: dict[str, str] | None = None,
         "name", "value reference", "causality", "variability", "type", "unit", "start",
         "range", "description"))
     name = cls.__name__
+    if kind == "native":
+        built_by = ("FMI 2.0 co-simulation FMU built by remus-cosim from its C sources "
+                    "(sources/, the native kind).")
+        host_part = NATIVE_HOST_HTML
+    else:
+        built_by = (f"FMI 2.0 co-simulation FMU built by remus-cosim with pythonfmu "
+                    f"{pythonfmu.__version__}.")
+        host_part = host_requirements_html(name, needs or {}, win64)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{name}</title>
 <style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}
@@ -378,7 +395,7 @@ table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:2px 6px;fo
 code,pre{{background:#f4f4f4}}</style></head><body>
 <h1>{name}</h1>
 <p>{html.escape(cls.MODEL_DESCRIPTION)}</p>
-<p>FMI 2.0 co-simulation FMU built by remus-cosim with pythonfmu {pythonfmu.__version__}.
+<p>{built_by}
 Conventions: SI units and radians;
 NED earth frame; body axes x forward, y starboard, z down;
 eta = [x, y, z, phi, theta, psi], nu = [u, v, w, p, q, r], tau = [X, Y, Z, K, M, N].
@@ -387,7 +404,7 @@ Outputs are computed in doStep from the inputs held over the step (no direct
 feedthrough); the initial outputs are available after fmi2ExitInitializationMode.
 A parameter with named items (type Integer, range 1..n) takes the item's number;
 the items are listed in its description.</p>
-{host_requirements_html(name, needs or {}, win64)}
+{host_part}
 <h2>Equations</h2>
 {cls.DOC_EQUATIONS}
 <h2>Ports</h2>
@@ -502,64 +519,13 @@ def build_all(out_dir: Path | str, only: list[str] | None = None,
     return [build_fmu(n, out_dir, src_root, win64=win64) for n in names]
 
 
-# ------------------------------------------------------------------ the FMU cache
-def fmu_cache_root() -> Path:
-    """Where ``remus-cosim run`` keeps the FMUs it builds on demand.
-
-    ``REMUS_COSIM_FMU_CACHE`` if set, else ``$XDG_CACHE_HOME/remus-cosim/fmus``
-    (``~/.cache/remus-cosim/fmus``).
-    """
-    env = os.environ.get("REMUS_COSIM_FMU_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "remus-cosim" / "fmus"
-
-
 def sources_digest(src_root: Path | str = ROOT) -> str:
-    """One hash over what goes into every FMU (each model's source hash, see source_hash)."""
+    """One hash over what goes into every python-kind FMU (each model's source hash)."""
     h = hashlib.sha256()
     for name in available_models(Path(src_root)):
         spec = MODELS[name]
         h.update(f"{name}={source_hash(spec, _bundle_files(spec, Path(src_root)))}\0".encode())
     return h.hexdigest()[:12]
-
-
-def cached_fmus(models: list[str], say=None, src_root: Path | str = ROOT) -> Path:
-    """The cache folder of these sources, with ``models`` built into it if missing.
-
-    Keyed by :func:`sources_digest`: a change of any bundled source gives a new
-    folder, so a cached FMU is never stale. ``say(line)`` is told what is built.
-    """
-    unknown = [m for m in models if m not in MODELS]
-    if unknown:
-        raise BuildError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(MODELS)}")
-    folder = fmu_cache_root() / sources_digest(src_root)
-    missing = [m for m in dict.fromkeys(models) if not (folder / f"{m}.fmu").is_file()]
-    if missing and say is not None:
-        say(f"building {', '.join(missing)} into the FMU cache {folder} (its name is the hash "
-            "of the FMU sources: built once per source version)")
-    for m in missing:
-        build_fmu(m, folder, src_root)  # writes <m>.fmu.part, then renames: safe to share
-    return folder
-
-
-def cli_build(args) -> int:
-    """``remus-cosim build --out DIR [--only NAMES]``: exit status 0, or 2 with a message."""
-    t0 = time.perf_counter()
-    try:
-        paths = build_all(args.out, args.only, win64=getattr(args, "win64", False))
-    except BuildError as exc:
-        print(f"remus-cosim build: {exc}", file=sys.stderr)
-        return 2
-    for p in paths:
-        print(p)
-    missing = [n for n in MODELS if n not in [p.stem for p in paths]]
-    note = f" (not built: {', '.join(missing)})" if missing and not args.only else ""
-    print(f"built {len(paths)} FMUs in {time.perf_counter() - t0:.2f} s{note}", file=sys.stderr)
-    return 0
-
-
 
 
 # ------------------------------------------------------------------ markdown port tables
@@ -606,15 +572,14 @@ def update_ports_doc(path: Path = FMUS_DOC) -> None:
     path.write_text(text)
 
 
-__all__ = ["MODELS", "BuildError", "build_fmu", "build_all", "cli_build", "ports_markdown",
+__all__ = ["MODELS", "BuildError", "build_fmu", "build_all", "ports_markdown",
            "rewrite_imports"]
 
 if __name__ == "__main__":  # pragma: no cover
-    from types import SimpleNamespace
-
     if sys.argv[1:] == ["--ports-doc"]:
         update_ports_doc()
         print(FMUS_DOC)
         sys.exit(0)
-    sys.exit(cli_build(SimpleNamespace(out=sys.argv[1] if len(sys.argv) > 1 else "build/fmus",
-                                       only=sys.argv[2:] or None)))
+    out = sys.argv[1] if len(sys.argv) > 1 else "build/fmus"
+    for path in build_all(out, sys.argv[2:] or None):
+        print(path)
