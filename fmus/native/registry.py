@@ -25,4 +25,5 @@ class NativeModel:
 
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "Reference": NativeModel("reference"),
 }
