@@ -4,7 +4,8 @@ Both kinds are built once per session and driven side by side through fmpy with 
 parameters and the same inputs: the measured positions of real closed-loop runs of the
 shipped scenarios remus6dof_circle (los_circle), mission_helix (los_helix, integral LOS) and
 mission_survey (los_waypoints over 12 waypoints, integral LOS with its zone), recorded from
-the python kind's results at 5 Hz and replayed at each scenario's step; and off-nominal paths
+the python kind's results at 5 Hz and replayed linearly interpolated at 0.01 to 0.1 s steps;
+and off-nominal paths
 of a kinematic vehicle that turns towards the reference heading in a cross current. The
 outputs agree within RTOL relative (FLOOR absolute, for values at or near 0) after every
 step. Also: the parameter problems refused at fmi2ExitInitializationMode with the same
@@ -15,7 +16,10 @@ cannot be flown discarded at the step that reaches it, and an FMU state restored
 from __future__ import annotations
 
 import math
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +161,18 @@ def test_time_shapes_agree(pair, case):
     p.assert_agree()
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="glibc's libm on both sides")
+@pytest.mark.parametrize("case", ["step_blended", "waypoints_16_late_start", "helix"])
+def test_time_shapes_agree_bit_for_bit_on_glibc(pair, case):
+    # the same operations in the same order on the same libm: the same floats, which also
+    # tells apart what RTOL cannot (Python's x ** 2 is pow(x, 2), not always x * x)
+    t0, h, n, start = TIME_SHAPES[case]
+    p = pair(t0, **start)
+    for _ in range(n):
+        p.step(h)
+    assert p.rows["native"] == p.rows["python"]
+
+
 def test_the_grid_case_switches_at_the_snapped_time(pair):
     # the case above can tell the two times apart: the set-point at 0.8 s is out after
     # the eighth step from 0 (t + h = 0.7999999999999999 before snapping)
@@ -267,6 +283,14 @@ def test_line_of_sight_agrees_on_a_flown_path(pair, case):
     p.assert_agree()
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="glibc's libm on both sides")
+def test_line_of_sight_agrees_bit_for_bit_on_glibc(pair):
+    (x, y, psi), h, n, start = FLOWN["los_waypoints_16_integral_zone"]
+    p = pair(**start)
+    _fly(p, h, n, x, y, psi)
+    assert p.rows["native"] == p.rows["python"]
+
+
 def test_the_16_waypoint_lawnmower_reaches_its_last_leg(pair):
     # the flown path above switches through every leg (so every switch is compared)
     (x, y, psi), h, n, start = FLOWN["los_waypoints_16_plain"]
@@ -280,8 +304,8 @@ def test_the_16_waypoint_lawnmower_reaches_its_last_leg(pair):
 PROBLEMS = [
     ({"trajectory": "circle", "radius": 0.0}, "Circle.radius must be positive, got 0.0"),
     ({"trajectory": "helix", "u_d_set": -0.5}, "parameter u_d_set = -0.5 is negative"),
-    ({"trajectory": "step", "step_count": 3, "step_time": [0, 20, 10, 0]},
-     "Step.times must increase, got (0.0, 20.0, 10.0)"),
+    ({"trajectory": "step", "step_count": 3, "step_time": [0, 20.5, 10.25, 0]},
+     "Step.times must increase, got (0.0, 20.5, 10.25)"),
     ({"trajectory": "waypoints", "wp_speed": 0.0}, "Waypoints.speed must be positive, got 0.0"),
     ({"trajectory": "waypoints", "wp_count": 3, "wp_x": [0, 10, 10] + [0] * 13},
      "Waypoints: two consecutive points coincide; give durations"),
@@ -339,7 +363,7 @@ def test_a_non_finite_reference_is_discarded_and_nothing_changes(pair):
 
 
 def test_a_leg_that_cannot_be_flown_is_discarded_when_it_is_reached(pair):
-    p = pair(trajectory="los_waypoints", wp_count=4, wp_x=[0, 20, 20, 40] + [0] * 12,
+    p = pair(trajectory="los_waypoints", wp_count=4, wp_x=[0, 20.5, 20.5, 40] + [0] * 12,
              wp_y=[0] * 16, accept_radius=2.0)
     failed = {}
     for k, inst in p.kinds.items():
@@ -350,7 +374,7 @@ def test_a_leg_that_cannot_be_flown_is_discarded_when_it_is_reached(pair):
             except FMICallException as exc:
                 failed[k] = (i, exc.status)
                 break
-        assert "LineLos: p0 and p1 coincide ((20.0, 0.0" in inst.log_text().replace(
+        assert "LineLos: p0 and p1 coincide ((20.5, 0.0" in inst.log_text().replace(
             "np.float64(", "").replace(")", ""), k
     assert failed["native"] == failed["python"]
     assert failed["python"][1] == 2  # fmi2Discard
@@ -374,3 +398,100 @@ def test_a_restored_fmu_state_repeats_the_leg_and_the_integral(pair):
     for k in p.kinds:
         assert p.rows[k][mark + len(etas):] == first[k], k
     p.assert_agree()
+
+
+# ------------------------------------------------------------------ memory and UB
+SANITIZE = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+            "-fno-omit-frame-pointer", "-g")
+
+# Every case above on the native kind alone (the flown paths fed back from its own psi_d),
+# and each parameter problem, in a child process with the sanitizer runtime preloaded.
+SANITIZED_RUN = r"""
+import importlib.util, sys
+from fmpy.fmi1 import FMICallException
+from remus_cosim.fmus.testing import Instance
+
+spec = importlib.util.spec_from_file_location("cases", sys.argv[1])
+cases = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(cases)
+
+
+class Solo:
+    def __init__(self, start_time=0.0, **start):
+        self.inst = Instance(sys.argv[2], name="ref", start_values=start, start_time=start_time)
+        self.names = [n for n, v in self.inst.vars.items() if v.causality == "output"]
+        self.vrs = [self.inst.vars[n].valueReference for n in self.names]
+        self.eta_vrs = [self.inst.vars[n].valueReference for n in self.inst.names("eta")]
+        self.steps = 0
+
+    def step(self, h, eta=None):
+        if eta is not None:
+            self.inst.slave.setReal(self.eta_vrs, eta)
+        self.inst.step(h)
+        self.out = self.inst.slave.getReal(self.vrs)
+        self.steps += 1
+
+    def last(self, name):
+        return self.out[self.names.index(name)]
+
+
+steps = 0
+for t0, h, n, start in cases.TIME_SHAPES.values():
+    s = Solo(t0, **start)
+    for _ in range(n):
+        s.step(h)
+    steps += s.steps
+    s.inst.free()
+for name, (h, n, start) in cases.RECORDED.items():
+    s = Solo(**start)
+    cases._replay(s, cases._recorded(name + "_xy"), h, n)
+    steps += s.steps
+    s.inst.free()
+for (x, y, psi), h, n, start in cases.FLOWN.values():
+    s = Solo(**start)
+    cases._fly(s, h, n, x, y, psi)
+    state = s.inst.slave.getFMUstate()
+    blob = s.inst.slave.serializeFMUstate(state)
+    s.inst.slave.setFMUstate(s.inst.slave.deSerializeFMUstate(blob))
+    s.step(h, [0.0] * 6)
+    steps += s.steps
+    s.inst.free()
+refused = 0
+for start, message in cases.PROBLEMS:
+    inst = Instance(sys.argv[2], name="ref", initialize=False)
+    try:
+        inst.initialize(start)
+    except FMICallException:
+        pass
+    refused += any(message in m for status, _, m in inst.messages if status == 3)
+    inst.free()
+print(steps, refused)
+"""
+
+
+def _gcc_runtime(name):
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        return None
+    p = subprocess.run([gcc, f"-print-file-name={name}"], capture_output=True, text=True)
+    path = p.stdout.strip()
+    return path if os.path.isabs(path) and os.path.exists(path) else None
+
+
+@pytest.mark.slow
+def test_every_case_runs_clean_under_address_and_undefined_behaviour_sanitizers(tmp_path):
+    asan = _gcc_runtime("libasan.so")
+    if asan is None:
+        pytest.skip("gcc with libasan is not on this machine (apt-get install gcc)")
+    fmu = build_native_fmu("Reference", tmp_path, cc="gcc", extra_flags=SANITIZE)
+    env = dict(os.environ, LD_PRELOAD=asan,
+               ASAN_OPTIONS="detect_leaks=0:abort_on_error=1:halt_on_error=1",
+               UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1")
+    script = tmp_path / "sanitized_run.py"
+    script.write_text(SANITIZED_RUN)
+    p = subprocess.run([sys.executable, str(script), __file__, str(fmu)], capture_output=True,
+                       text=True, timeout=600, env=env)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "AddressSanitizer" not in p.stderr and "runtime error:" not in p.stderr, p.stderr
+    steps, refused = map(int, p.stdout.split()[-2:])
+    assert steps > 40000 and refused == len(PROBLEMS)
