@@ -153,24 +153,8 @@ TIME_SHAPES = {
 
 
 @pytest.mark.parametrize("case", TIME_SHAPES)
-def test_time_shapes_agree(pair, case):
-    t0, h, n, start = TIME_SHAPES[case]
-    p = pair(t0, **start)
-    for _ in range(n):
-        p.step(h)
-    p.assert_agree()
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="glibc's libm on both sides")
-@pytest.mark.parametrize("case", ["step_blended", "waypoints_16_late_start", "helix"])
-def test_time_shapes_agree_bit_for_bit_on_glibc(pair, case):
-    # the same operations in the same order on the same libm: the same floats, which also
-    # tells apart what RTOL cannot (Python's x ** 2 is pow(x, 2), not always x * x)
-    t0, h, n, start = TIME_SHAPES[case]
-    p = pair(t0, **start)
-    for _ in range(n):
-        p.step(h)
-    assert p.rows["native"] == p.rows["python"]
+def test_time_shapes_agree(reference_runs, case):
+    reference_runs("time", case).assert_agree()
 
 
 def test_the_grid_case_switches_at_the_snapped_time(pair):
@@ -219,10 +203,8 @@ RECORDED = {
 
 
 @pytest.mark.parametrize("scenario", RECORDED)
-def test_line_of_sight_agrees_on_a_recorded_closed_loop_run(pair, scenario):
-    h, n, start = RECORDED[scenario]
-    p = pair(**start)
-    _replay(p, _recorded(f"{scenario}_xy"), h, n)
+def test_line_of_sight_agrees_on_a_recorded_closed_loop_run(reference_runs, scenario):
+    p = reference_runs("recorded", scenario)
     p.assert_agree()
     if scenario == "mission_survey":  # the run flew to the last leg, (100, 250) -> (0, 250)
         assert abs(_wrap(p.last("eta_d[6]") - math.pi)) < 0.5
@@ -276,28 +258,64 @@ FLOWN = {
 
 
 @pytest.mark.parametrize("case", FLOWN)
-def test_line_of_sight_agrees_on_a_flown_path(pair, case):
-    (x, y, psi), h, n, start = FLOWN[case]
-    p = pair(**start)
-    _fly(p, h, n, x, y, psi)
-    p.assert_agree()
+def test_line_of_sight_agrees_on_a_flown_path(reference_runs, case):
+    reference_runs("flown", case).assert_agree()
+
+
+def test_the_16_waypoint_lawnmower_reaches_its_last_leg(reference_runs):
+    # the flown path above switches through every leg (so every switch is compared)
+    p = reference_runs("flown", "los_waypoints_16_plain")
+    assert abs(_wrap(p.last("eta_d[6]") - math.pi)) < 0.3  # the last leg: x = 60 -> 0
+
+
+CASES = ([("time", c) for c in TIME_SHAPES] + [("recorded", c) for c in RECORDED]
+         + [("flown", c) for c in FLOWN])
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="glibc's libm on both sides")
-def test_line_of_sight_agrees_bit_for_bit_on_glibc(pair):
-    (x, y, psi), h, n, start = FLOWN["los_waypoints_16_integral_zone"]
-    p = pair(**start)
-    _fly(p, h, n, x, y, psi)
+@pytest.mark.parametrize(("group", "case"), CASES, ids=[c for _, c in CASES])
+def test_every_case_agrees_bit_for_bit_on_glibc(reference_runs, group, case):
+    # the same operations in the same order on the same libm give the same floats; this
+    # also tells apart what RTOL cannot (Python's x ** 2 is pow(x, 2), not always x * x)
+    p = reference_runs(group, case)
     assert p.rows["native"] == p.rows["python"]
 
 
-def test_the_16_waypoint_lawnmower_reaches_its_last_leg(pair):
-    # the flown path above switches through every leg (so every switch is compared)
-    (x, y, psi), h, n, start = FLOWN["los_waypoints_16_plain"]
-    p = pair(**start)
-    _fly(p, h, n, x, y, psi)
-    psi_d = np.array(p.assert_agree())[:, p.out_names.index("eta_d[6]")]
-    assert abs(_wrap(psi_d[-1] - math.pi)) < 0.3  # the last leg runs from x = 60 to 0
+def _run(paths, group, case):
+    """One case of TIME_SHAPES, RECORDED or FLOWN run on both kinds (then freed)."""
+    if group == "time":
+        t0, h, n, start = TIME_SHAPES[case]
+        p = Pair(paths, t0, **start)
+    elif group == "recorded":
+        h, n, start = RECORDED[case]
+        p = Pair(paths, **start)
+    else:
+        (x, y, psi), h, n, start = FLOWN[case]
+        p = Pair(paths, **start)
+    try:
+        if group == "time":
+            for _ in range(n):
+                p.step(h)
+        elif group == "recorded":
+            _replay(p, _recorded(f"{case}_xy"), h, n)
+        else:
+            _fly(p, h, n, x, y, psi)
+    finally:
+        p.free()
+    return p
+
+
+@pytest.fixture(scope="session")
+def reference_runs(reference_kinds):
+    """run(group, case): the Pair of that case after its run, run once per session."""
+    runs = {}
+
+    def run(group, case):
+        if (group, case) not in runs:
+            runs[group, case] = _run(reference_kinds, group, case)
+        return runs[group, case]
+
+    return run
 
 
 # ------------------------------------------------------------------ failures
