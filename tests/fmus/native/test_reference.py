@@ -5,12 +5,13 @@ parameters and the same inputs: the measured positions of real closed-loop runs 
 shipped scenarios remus6dof_circle (los_circle), mission_helix (los_helix, integral LOS) and
 mission_survey (los_waypoints over 12 waypoints, integral LOS with its zone), recorded from
 the python kind's results at 5 Hz and replayed linearly interpolated at 0.01 to 0.1 s steps;
-and off-nominal paths
-of a kinematic vehicle that turns towards the reference heading in a cross current. The
-outputs agree within RTOL relative (FLOOR absolute, for values at or near 0) after every
-step. Also: the parameter problems refused at fmi2ExitInitializationMode with the same
-message, a step whose reference is not finite discarded with nothing changed, a leg that
-cannot be flown discarded at the step that reaches it, and an FMU state restored.
+and off-nominal paths of a kinematic vehicle that turns towards the reference heading in a
+cross current. The outputs agree within RTOL relative (FLOOR absolute, for values at or
+near 0) after every step, and bit for bit where both kinds call glibc's libm. Also: the
+parameter problems refused at fmi2ExitInitializationMode with the same message, a step
+whose reference is not finite discarded with nothing changed, a leg that cannot be flown
+discarded at the step that reaches it, an FMU state restored, and every case run under
+AddressSanitizer and UBSan.
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ pytestmark = pytest.mark.fmu
 
 RTOL = 1e-9
 FLOOR = 1e-12  # absolute: an output at 0 in one kind may be a rounding residue in the other
+# <scenario>_xy: plant.eta[1], plant.eta[2] of `remus-cosim run <scenario> --fmu-kind python`
+# (results.csv, the full run), every RECORDED_DT, as float32
 DATA = Path(__file__).parent / "data" / "reference_eta.npz"
-RECORDED_DT = 0.2  # s, the sample interval of the recorded positions
+RECORDED_DT = 0.2  # s
 
 
 @pytest.fixture(scope="session")
