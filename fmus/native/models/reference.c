@@ -4,9 +4,11 @@
  * controller/guidance.py (the specification; read them for the why of each shape). Every
  * expression below keeps the Python's floating-point operation order, so both kinds give
  * the same floats:
- * - numpy's scalar sin, cos, arctan, arctan2 and hypot are libm's (glibc on Linux);
- * - Python's x ** y is libm's pow, which is not always x * x for y = 2 (glibc misrounds
- *   about 1 in 1000 squares by an ulp), so py_pow keeps the compiler from folding it;
+ * - numpy's scalar sin, cos, arctan, arctan2 and hypot are libm's (glibc on Linux; found
+ *   bit for bit on x86-64 with AVX2, where numpy has no float64 SIMD loops for them);
+ * - Python's x ** y is libm's pow, which is not always x * x for y = 2 (glibc's pow
+ *   rounds about 1 square in 1000 the other way), so py_pow keeps the compiler from
+ *   folding it;
  * - np.linalg.norm of 3 entries (a vector or the rows of a 3-column array) is
  *   sqrt((x0 x0 + x1 x1) + x2 x2);
  * - Python's float % and numpy's are fmod with the sign of the divisor (py_mod);
