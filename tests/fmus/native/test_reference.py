@@ -401,6 +401,30 @@ def test_a_leg_that_cannot_be_flown_is_discarded_when_it_is_reached(pair):
     assert failed["python"][1] == 2  # fmi2Discard
 
 
+def test_initialization_mode_outputs_follow_the_measured_position(reference_kinds):
+    # the line-of-sight outputs depend on eta in Initialization Mode (INITIAL_INPUTS): each
+    # read after a set is the reference at the start time from the eta set last
+    seen = {}
+    for kind, path in reference_kinds.items():
+        inst = Instance(path, name=f"ref_{kind}", initialize=False)
+        try:
+            inst.slave.setupExperiment(startTime=2.5)
+            inst.set(trajectory="los_waypoints", wp_count=3, wp_x=[0, 40, 40] + [0] * 13,
+                     wp_y=[0, 0, 30] + [0] * 13, accept_radius=5.0, los_integral_gain=0.3)
+            inst.slave.enterInitializationMode()
+            reads = []
+            for eta in ([3.0, 4.0], [38.0, 1.0], [10.0, -2.0]):  # the second is in leg 1
+                inst.set(eta=[*eta, 0.0, 0.0, 0.0, 0.0])
+                reads.append(inst.get("eta_d")[5])
+            inst.slave.exitInitializationMode()
+            reads.append(inst.get("eta_d")[5])
+            seen[kind] = reads
+        finally:
+            inst.free()
+    assert seen["native"] == seen["python"]
+    assert seen["python"][1] != seen["python"][2] == seen["python"][3]  # leg 0 again
+
+
 def test_a_restored_fmu_state_repeats_the_leg_and_the_integral(pair):
     (x, y, psi), h, _, start = FLOWN["los_waypoints_16_integral_zone"]
     p = pair(**start)
