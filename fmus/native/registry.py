@@ -70,4 +70,5 @@ NATIVE_MODELS: dict[str, NativeModel] = {
         "computed_torque_controller", shared=CONTROLLER_SHARED,
         generate={"ct_nominal_models.h": _ct_nominal_models}),
     "RbfSmcController": NativeModel("rbf_smc_controller", shared=CONTROLLER_SHARED),
+    "Reference": NativeModel("reference"),
 }
