@@ -43,17 +43,6 @@ def _remus_params_h() -> str:
     return params_header()
 
 
-NATIVE_MODELS: dict[str, NativeModel] = {
-    "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
-    "NavigationSensors": NativeModel("navigation_sensors",
-                                     shared=("rng.c", "rng.h", "ziggurat_tables.h")),
-    "RemusPlant": NativeModel(
-        "remus_plant",
-        shared=("plant_common.c", "plant_common.h", "small_inverse.c", "small_inverse.h"),
-        generate={"remus6dof_rhs.c": _remus6dof_rhs_c, "remus6dof_rhs.h": _remus6dof_rhs_h,
-                  "remus_params.c": _remus_params_c, "remus_params.h": _remus_params_h}),
-    "RemusFossenPlant": NativeModel("remus_fossen_plant",
-                                    shared=("plant_common.c", "plant_common.h")),
 def _ct_nominal_models() -> str:
     from .computed_torque_c import nominal_models_header
 
@@ -65,6 +54,15 @@ CONTROLLER_SHARED = ("controller_common.c", "controller_common.h", "controller_t
 
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "NavigationSensors": NativeModel("navigation_sensors",
+                                     shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "RemusPlant": NativeModel(
+        "remus_plant",
+        shared=("plant_common.c", "plant_common.h", "small_inverse.c", "small_inverse.h"),
+        generate={"remus6dof_rhs.c": _remus6dof_rhs_c, "remus6dof_rhs.h": _remus6dof_rhs_h,
+                  "remus_params.c": _remus_params_c, "remus_params.h": _remus_params_h}),
+    "RemusFossenPlant": NativeModel("remus_fossen_plant",
+                                    shared=("plant_common.c", "plant_common.h")),
     "PidController": NativeModel("pid_controller", shared=CONTROLLER_SHARED),
     "ComputedTorqueController": NativeModel(
         "computed_torque_controller", shared=CONTROLLER_SHARED,
