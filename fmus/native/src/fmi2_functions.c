@@ -471,9 +471,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (inst->phase != PHASE_STEP) {
         char a[32];
         const char *why = inst->phase == PHASE_TERMINATED ? "the instance is terminated"
-                          : inst->phase == PHASE_FAILED   ? "its initialization failed"
-                                                          : "fmi2ExitInitializationMode was not "
-                                                            "called";
+                          : inst->phase == PHASE_FAILED
+                              ? (inst->failed[0] ? inst->failed : "initialization failed")
+                              : "fmi2ExitInitializationMode was not called";
         fmu_log_discard(inst, "step at t = %s refused: %s",
                         fmt_real(a, currentCommunicationPoint), why);
         return fmi2Discard;

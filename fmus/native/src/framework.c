@@ -11,12 +11,19 @@ double grid_time(double t) { return nearbyint(t * 1e9) / 1e9; }
 const char *fmt_real(char *buf, double x) {
     if (isnan(x)) return strcpy(buf, "nan");
     if (isinf(x)) return strcpy(buf, x > 0 ? "inf" : "-inf");
-    for (int prec = 1; prec <= 17; ++prec) {
-        snprintf(buf, 32, "%.*g", prec, x);
+    int prec = 1;
+    for (; prec < 17; ++prec) { /* the fewest significant digits that read back as x */
+        snprintf(buf, 32, "%.*e", prec - 1, x);
         if (strtod(buf, NULL) == x) break;
     }
-    /* Python writes 1e-05 and 1e+16 as %g does; whole numbers carry ".0" */
-    if (!strpbrk(buf, ".en")) strcat(buf, ".0");
+    snprintf(buf, 32, "%.*e", prec - 1, x);
+    int exp10 = atoi(strchr(buf, 'e') + 1);
+    /* Python's repr: positional for exponents -4..15 (whole numbers with ".0"), else as %e */
+    if (exp10 >= -4 && exp10 < 16) {
+        int decimals = prec - 1 - exp10;
+        snprintf(buf, 32, "%.*f", decimals > 0 ? decimals : 0, x);
+        if (!strchr(buf, '.')) strcat(buf, ".0");
+    }
     return buf;
 }
 
@@ -47,6 +54,12 @@ void fmu_vlog(Instance *inst, LogLevel level, const char *fmt, va_list ap) {
     int n = snprintf(raw, sizeof raw, "%s: ", inst->instance_name);
     if (n < 0 || (size_t)n >= sizeof raw) n = 0;
     vsnprintf(raw + n, sizeof raw - (size_t)n, fmt, ap);
+    if (inst->capturing && level == LOG_ERROR && inst->failed[0] == '\0') {
+        const char *why = raw + n;
+        const char *prefix = "initialization failed: ";
+        snprintf(inst->failed, sizeof inst->failed, "%s%s",
+                 strncmp(why, prefix, strlen(prefix)) == 0 ? "" : prefix, why);
+    }
     escape_percent(raw, msg, sizeof msg);
     inst->host->sink(inst, level, msg);
 }
@@ -79,6 +92,8 @@ void instance_reset(Instance *inst) {
     inst->outputs_stale = 1;
     inst->start_time = 0.0;
     inst->last_time = 0.0;
+    inst->capturing = 0;
+    inst->failed[0] = '\0';
 }
 
 static void append(char *buf, size_t size, const char *text) {
@@ -141,6 +156,8 @@ void refresh_initial_outputs(Instance *inst) {
 int exit_initialization(Instance *inst) {
     char problems[4096];
     int status = MODEL_OK;
+    inst->failed[0] = '\0';
+    inst->capturing = 1;
     if (check_parameters(inst, problems, sizeof problems) > 0) {
         fmu_log_error(inst, "initialization failed: %s", problems);
         status = MODEL_ERROR;
@@ -148,6 +165,7 @@ int exit_initialization(Instance *inst) {
         /* model_setup logged the problem itself */
         status = MODEL_ERROR;
     }
+    inst->capturing = 0;
     if (status != MODEL_OK) {
         inst->phase = PHASE_FAILED;
         /* NaN outputs: a host that ignores the status shows the failure in its results, and

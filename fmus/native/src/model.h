@@ -50,6 +50,8 @@ typedef struct Instance {
     int outputs_stale;   /* Initialization Mode: a value was set since the outputs were computed */
     double start_time;   /* fmi2SetupExperiment's startTime, on the nanosecond grid */
     double last_time;    /* the end of the last accepted step (a step may not start before it) */
+    int capturing;       /* fmi2ExitInitializationMode: keep the first error message */
+    char failed[512];    /* why initialisation failed (steps refused after it say so) */
     /* shared with the model */
     double v[N_VARS];    /* every variable's value, indexed by value reference */
     ModelState s;        /* the model's internal state */
