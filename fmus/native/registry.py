@@ -23,6 +23,26 @@ class NativeModel:
     generate: dict[str, Callable[[], str]] = field(default_factory=dict)
 
 
+def _remus6dof_rhs_c() -> str:
+    from remus_cosim.plant.remus6dof import c_rhs_source
+    return c_rhs_source()
+
+
+def _remus6dof_rhs_h() -> str:
+    from remus_cosim.plant.remus6dof import c_rhs_header
+    return c_rhs_header()
+
+
+def _remus_params_c() -> str:
+    from .remus_params_c import params_source
+    return params_source()
+
+
+def _remus_params_h() -> str:
+    from .remus_params_c import params_header
+    return params_header()
+
+
 def _ct_nominal_models() -> str:
     from .computed_torque_c import nominal_models_header
 
@@ -34,8 +54,19 @@ CONTROLLER_SHARED = ("controller_common.c", "controller_common.h", "controller_t
 
 NATIVE_MODELS: dict[str, NativeModel] = {
     "OceanCurrent": NativeModel("ocean_current", shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "NavigationSensors": NativeModel("navigation_sensors",
+                                     shared=("rng.c", "rng.h", "ziggurat_tables.h")),
+    "RemusPlant": NativeModel(
+        "remus_plant",
+        shared=("plant_common.c", "plant_common.h", "small_inverse.c", "small_inverse.h"),
+        generate={"remus6dof_rhs.c": _remus6dof_rhs_c, "remus6dof_rhs.h": _remus6dof_rhs_h,
+                  "remus_params.c": _remus_params_c, "remus_params.h": _remus_params_h}),
+    "RemusFossenPlant": NativeModel("remus_fossen_plant",
+                                    shared=("plant_common.c", "plant_common.h")),
     "PidController": NativeModel("pid_controller", shared=CONTROLLER_SHARED),
     "ComputedTorqueController": NativeModel(
         "computed_torque_controller", shared=CONTROLLER_SHARED,
         generate={"ct_nominal_models.h": _ct_nominal_models}),
+    "RbfSmcController": NativeModel("rbf_smc_controller", shared=CONTROLLER_SHARED),
+    "Reference": NativeModel("reference"),
 }
