@@ -145,8 +145,8 @@ ERRORS = [
      "parameter e_max[3] = -0.5 is negative"),
     ({"alloc_N_uudr": 6.15}, "N_uudr=6.15"),
     ({"alloc_u_min": 0.0}, "AllocationParams.u_min must be positive"),
-    ({"alloc_rpm_min": 2345.5, "alloc_rpm_max": 1999.5},
-     "rpm_min (2345.5) must be below rpm_max (1999.5)"),
+    # whole numbers as Python's repr writes them (2500.0, not 2.5e+03)
+    ({"alloc_rpm_min": 2500.0}, "rpm_min (2500.0) must be below rpm_max (2000.0)"),
     ({"depth_lookahead": 0.0}, "DepthToPitch.lookahead must be a positive number, got 0.0"),
     ({"depth_theta_max": 0.0}, "DepthToPitch.theta_max must be a positive number"),
 ]
