@@ -57,8 +57,14 @@ void fmu_vlog(Instance *inst, LogLevel level, const char *fmt, va_list ap) {
     if (inst->capturing && level == LOG_ERROR && inst->failed[0] == '\0') {
         const char *why = raw + n;
         const char *prefix = "initialization failed: ";
-        snprintf(inst->failed, sizeof inst->failed, "%s%s",
-                 strncmp(why, prefix, strlen(prefix)) == 0 ? "" : prefix, why);
+        size_t used = 0;
+        if (strncmp(why, prefix, strlen(prefix)) != 0) {
+            used = strlen(prefix);
+            memcpy(inst->failed, prefix, used);
+        }
+        size_t room = sizeof inst->failed - 1 - used, len = strlen(why);
+        memcpy(inst->failed + used, why, len < room ? len : room);
+        inst->failed[used + (len < room ? len : room)] = '\0';
     }
     escape_percent(raw, msg, sizeof msg);
     inst->host->sink(inst, level, msg);
