@@ -37,11 +37,49 @@ def toy_ssp(toy_scenario, tmp_path_factory) -> Path:
     return export_ssp(toy_scenario, tmp_path_factory.mktemp("toy_export") / "toy_loop.ssp")
 
 
-@pytest.fixture(scope="session")
-def real_fmu_dir(tmp_path_factory) -> Path:
-    """Every project FMU, built by the project's builder into a temp folder."""
-    from remus_cosim.fmus.build import build_all
+KINDS = ("native", "python")
+_BUILT_KINDS: dict[str, Path] = {}
 
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
-    return out
+
+def kind_folder(kind: str, tmp_path_factory) -> Path:
+    """Every project FMU of ``kind``, built once per session into a temp folder.
+
+    The python kind is the FMU area's build (``fmus.testing.built_fmus``, shared with
+    tests/fmus); the native kind is built for this machine's platform only.
+    """
+    if kind not in _BUILT_KINDS:
+        if kind == "python":
+            from remus_cosim.fmus.testing import built_fmus
+
+            _BUILT_KINDS[kind] = next(iter(built_fmus(tmp_path_factory.mktemp("fmus"))
+                                           .values())).parent
+        else:
+            from remus_cosim.fmus.build import available_models
+            from remus_cosim.fmus.native.build import build_native_fmu, native_models
+
+            out = tmp_path_factory.mktemp("native_fmus")
+            missing = sorted(set(available_models()) - set(native_models()))
+            assert not missing, f"no native kind of {missing}"
+            for model in available_models():
+                build_native_fmu(model, out)
+            _BUILT_KINDS[kind] = out
+    return _BUILT_KINDS[kind]
+
+
+@pytest.fixture(scope="session", params=KINDS)
+def fmu_kind(request) -> str:
+    """Each FMU kind in turn: a test that takes it (or ``real_fmu_dir``) runs once per kind."""
+    return request.param
+
+
+@pytest.fixture(scope="session")
+def real_fmu_dir(fmu_kind, tmp_path_factory) -> Path:
+    """Every project FMU of ``fmu_kind``, in a temp folder (one per kind and session)."""
+    return kind_folder(fmu_kind, tmp_path_factory)
+
+
+
+@pytest.fixture(scope="session")
+def python_fmu_dir(tmp_path_factory) -> Path:
+    """The python kind only: for the tests about pythonfmu itself."""
+    return kind_folder("python", tmp_path_factory)

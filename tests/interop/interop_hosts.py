@@ -120,6 +120,54 @@ def _ecospy(path: str, n: int, names: list[str]) -> dict[str, np.ndarray]:
     return out
 
 
+def _omsimulator_api(path: str, n: int, names: list[str]) -> dict[str, np.ndarray]:
+    """OMSimulator's Python API (oms3): ``simulate`` with a CSV result file, read back.
+
+    The API does not read the step size the SSP carries: ``setFixedStepSize`` gives it.
+    Not ``stepUntil`` once per step: its clock adds h each step, so after ten steps of
+    0.01 it stands at 0.09999999999999999 and ``stepUntil(0.1)`` takes one step too many.
+    """
+    from OMSimulator import SSP
+
+    h, t0 = float(os.environ["INTEROP_STEP"]), float(os.environ.get("INTEROP_START", "0"))
+    result = Path(os.environ["INTEROP_RESULT"])
+    ssp = SSP(path)
+    im = ssp.instantiate()
+    im.setFixedStepSize(h)
+    im.setStartTime(t0)
+    im.setStopTime(t0 + n * h)
+    im.setResultFile(str(result))
+    im.initialize()
+    im.simulate()
+    im.terminate()
+    im.delete()
+    return read_omsimulator_csv(result, n, h, t0)
+
+
+def read_omsimulator_csv(path: Path, n: int, h: float, t0: float = 0.0) -> dict[str, np.ndarray]:
+    """OMSimulator's CSV result -> ``{"comp.var": array}`` at steps 0..n, and ``_t``.
+
+    Its columns are ``system.comp.var`` (Python API) or ``system.system.comp.var`` (command
+    line: the model and its root system both carry the SSD's system name); the project's
+    variable names have no dot. It writes a row at every communication time, and a second one at
+    the same time after the connections were transferred; outputs are equal in both, the
+    first is kept. Times are mapped to the step k = round((t - t0) / h).
+    """
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f, skipinitialspace=True))
+    header, body = rows[0], [r for r in rows[1:] if r]
+    t = np.array([float(r[0]) for r in body])
+    k = np.rint((t - t0) / h).astype(int)
+    first = np.flatnonzero(np.r_[True, np.diff(k) != 0])
+    if not np.array_equal(k[first], np.arange(n + 1)):
+        raise RuntimeError(f"OMSimulator {path.name}: steps {k[first][:5]}..., not 0..{n}")
+    out = {"_t": t[first]}
+    for i, col in enumerate(header[1:], start=1):
+        name = ".".join(col.split(".")[-2:])
+        out[name] = np.array([float(body[j][i]) for j in first])
+    return out
+
+
 def reference_jacobi(fmus: dict[str, str], starts: dict[str, dict], connections, h: float,
                      n: int, names: list[str], t0: float = 0.0) -> dict[str, np.ndarray]:
     """An independent 40-line Jacobi master on fmpy: the oracle the hosts are held to.
@@ -185,11 +233,12 @@ def reference_jacobi(fmus: dict[str, str], starts: dict[str, dict], connections,
 
 
 def _child(host: str, system: Path, n: int, names: list[str], tmp: Path,
-           env: dict[str, str] | None = None) -> dict[str, np.ndarray]:
+           env: dict[str, str] | None = None, replace_env: bool = False
+           ) -> dict[str, np.ndarray]:
     out = tmp / f"{host}.npz"
     proc = subprocess.run([sys.executable, str(HERE), host, str(system), str(n), str(out), *names],
                           capture_output=True, text=True, timeout=TIMEOUT,
-                          env={**os.environ, **(env or {})})
+                          env=dict(env or {}) if replace_env else {**os.environ, **(env or {})})
     if not out.exists():
         raise AssertionError(f"{host} wrote no result (status {proc.returncode}):\n"
                              f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
@@ -208,6 +257,42 @@ def run_libcosim(system: Path, n: int, names: list[str], tmp: Path, osp: bool):
 def run_ecospy(ssp: Path, n: int, names: list[str], tmp: Path, step: float, start: float = 0.0):
     return _child("ecospy", ssp, n, names, tmp,
                   env={"INTEROP_STEP": repr(step), "INTEROP_START": repr(start)})
+
+
+def omsimulator_root() -> Path | None:
+    """The unpacked OMSimulator install folder named by REMUS_OMSIMULATOR, or None."""
+    root = os.environ.get("REMUS_OMSIMULATOR")
+    return Path(root) if root else None
+
+
+def run_omsimulator_api(ssp: Path, n: int, names: list[str], tmp: Path, step: float,
+                        start: float = 0.0, env: dict[str, str] | None = None):
+    """OMSimulator's Python API in a child process (its package from REMUS_OMSIMULATOR)."""
+    root = omsimulator_root()
+    pkg = str(root / "lib" / "x86_64-linux-gnu")
+    base = dict(env if env is not None else os.environ)
+    path = os.pathsep.join(p for p in (pkg, base.get("PYTHONPATH")) if p)
+    return _child("omsimulator-api", ssp, n, names, tmp,
+                  env={**base, "PYTHONPATH": path, "INTEROP_STEP": repr(step),
+                       "INTEROP_START": repr(start),
+                       "INTEROP_RESULT": str(tmp / f"oms_api_{ssp.stem}.csv")},
+                  replace_env=True)
+
+
+def run_omsimulator_cli(ssp: Path, stop: float, workdir: Path, env: dict[str, str]
+                        ) -> tuple[subprocess.CompletedProcess, Path]:
+    """``OMSimulator FILE.ssp --stopTime=... --resultFile=...``; the process and its CSV.
+
+    The command line takes the step from the SSD's ``oms:FixedStepMaster`` annotation but
+    not the stop time from ``ssd:DefaultExperiment`` (it stops at 1 s): ``--stopTime``.
+    """
+    exe = omsimulator_root() / "bin" / "OMSimulator"
+    workdir.mkdir(parents=True, exist_ok=True)
+    result = workdir / f"{ssp.stem}_oms.csv"
+    proc = subprocess.run([str(exe), str(ssp), f"--stopTime={stop!r}",
+                           f"--resultFile={result}"], cwd=workdir, env=env,
+                          capture_output=True, text=True, timeout=TIMEOUT)
+    return proc, result
 
 
 def unzip(ssp: Path, dest: Path) -> Path:
@@ -230,6 +315,21 @@ def ecos_executable(dest: Path) -> Path:
     shutil.copy2(src, exe)
     exe.chmod(0o755)
     return exe
+
+
+def host_env(kind: str) -> dict[str, str]:
+    """The environment a C/C++ host gets for FMUs of ``kind`` (``native`` or ``python``).
+
+    The python kind needs the interpreter preloaded (``embedded_python_env``); the native
+    kind needs nothing, so its host runs with LD_PRELOAD, PYTHONHOME and PYTHONPATH removed:
+    a native FMU that still needed Python would fail there.
+    """
+    from remus_cosim.runner.export import embedded_python_env
+
+    if kind == "python":
+        return embedded_python_env()
+    return {k: v for k, v in os.environ.items()
+            if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
 
 
 def run_ecos_cli(ssp: Path, step: float, start: float, stop: float, workdir: Path,
@@ -305,6 +405,8 @@ def _main(argv: list[str]) -> int:
         result = _libcosim(system, n, names, osp=False)
     elif host == "ecospy":
         result = _ecospy(system, n, names)
+    elif host == "omsimulator-api":
+        result = _omsimulator_api(system, n, names)
     else:
         raise SystemExit(f"unknown host {host!r}")
     np.savez(out, **result)

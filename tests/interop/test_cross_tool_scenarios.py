@@ -2,15 +2,21 @@
 
 The scenario is exported, then run by this project's master, by libcosim
 (from the exported ``OspSystemStructure.xml`` and from the ``.ssp``), by
-Ecos through ecospy, and by the ``ecos`` command line (a non-Python host,
-with the libpython preload). Same algorithm (Jacobi), same step: the
-trajectories agree to 1e-9 relative to each signal's scale (``atol = 1e-9
-max(1, max|y|)``: forces reach 1e2 N, where a few ulps are 1e-13), and the
-``ecos`` CSV to its printed precision (6 decimals).
+Ecos through ecospy, and by the ``ecos`` command line (a non-Python host:
+with the libpython preload for the python kind, with no Python in its
+environment for the native kind). Every check runs on both FMU kinds
+(``real_fmu_dir``), each kind against the master on the same kind.
+
+Same algorithm (Jacobi), same step: the trajectories agree to 1e-9
+relative to each signal's scale (``atol = 1e-9 max(1, max|y|)``: forces
+reach 1e2 N, where a few ulps are 1e-13), and the ``ecos`` CSV to its
+printed precision (6 decimals).
 
 To stay in the test budget every scenario runs only its first seconds
 (``SCENARIOS``); a difference in algorithm, time grid or start-up shows
-from the first steps on. Known differences are listed in ``KNOWN`` with
+from the first steps on. The python kind runs ``PYTHON_SCENARIOS`` only
+(the slow duplicates: pythonfmu FMUs run the same loop several times slower,
+and the native kind covers every scenario). Known differences are listed in ``KNOWN`` with
 their cause, as strict expected failures.
 """
 
@@ -25,7 +31,7 @@ import pytest
 import subproc
 from test_cross_tool import CSV_TOL, TOL, _master, _names
 
-from remus_cosim.runner.export import embedded_python_env, export_notes, export_ssp
+from remus_cosim.runner.export import export_notes, export_ssp
 
 pytestmark = pytest.mark.interop
 
@@ -37,6 +43,8 @@ SCENARIOS = {"paper_steering": 10.0, "remus6dof_depth_heading": 20.0, "paper_div
              # the controller on NavigationSensors measurements: noise, sample and hold,
              # latency, dropouts and dead reckoning, all in the FMU state across steps
              "remus6dof_depth_heading_sensors": 10.0}
+# the python kind: the scenarios that carry the other hosts' checks of pythonfmu itself
+PYTHON_SCENARIOS = ("paper_steering", "remus6dof_depth_heading")
 
 # (scenario, check) -> (why it fails, strict). Strict entries turn an unexpected pass into
 # a failure, so a fixed cause is noticed. Empty: the crashes at exit these tests once
@@ -52,14 +60,16 @@ def _known(request, scenario: str, check: str) -> None:
 
 
 @pytest.fixture(scope="module", params=list(SCENARIOS))
-def runs(request, real_fmu_dir, tmp_path_factory):
+def runs(request, real_fmu_dir, fmu_kind, tmp_path_factory):
     from remus_cosim.scenarios.schema import load_scenario
 
     name = request.param
+    if fmu_kind == "python" and name not in PYTHON_SCENARIOS:
+        pytest.skip("python kind: a slow duplicate (PYTHON_SCENARIOS); the native kind runs it")
     sc = load_scenario(ROOT / "scenarios" / f"{name}.toml",
                        overrides=[f"simulation.stop={SCENARIOS[name]}"], fmu_dir=real_fmu_dir)
     assert export_notes(sc) == [], export_notes(sc)
-    tmp = tmp_path_factory.mktemp(name)
+    tmp = tmp_path_factory.mktemp(f"{name}_{fmu_kind}")
     ssp = export_ssp(sc, tmp / f"{name}.ssp")
     folder = hosts.unzip(ssp, tmp / "unzipped")
     sim, names = sc.simulation, _names(sc)
@@ -70,7 +80,7 @@ def runs(request, real_fmu_dir, tmp_path_factory):
         "libcosim-ssp": lambda: hosts.run_libcosim(ssp, n, names, tmp, osp=False),
         "ecospy": lambda: hosts.run_ecospy(ssp, n, names, tmp, sim.step, sim.start),
         "ecos-cli": lambda: hosts.run_ecos_cli(ssp, sim.step, sim.start, sim.stop, tmp / "cli",
-                                               embedded_python_env()),
+                                               hosts.host_env(fmu_kind)),
     }
     # the ecos copy before any thread forks a host (run_ecos_cli says why)
     hosts.ecos_executable(tmp / "cli" / "bin")
@@ -136,12 +146,16 @@ def test_ecos_command_line_exits_cleanly(runs, request):
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
-def test_fmus_import_no_scipy(scenario, real_fmu_dir, tmp_path):
-    """What the FMUs import, a C host's interpreter must finalise again: no scipy there."""
+def test_fmus_import_no_scipy(scenario, python_fmu_dir, tmp_path):
+    """What the FMUs import, a C host's interpreter must finalise again: no scipy there.
+
+    The python kind only: it is about pythonfmu's embedded interpreter (a native FMU
+    imports nothing).
+    """
     out = tmp_path / "modules.npz"
     proc = subproc.run([sys.executable, str(hosts.HERE), "modules",
                         str(ROOT / "scenarios" / f"{scenario}.toml"), "3", str(out),
-                        str(real_fmu_dir)])
+                        str(python_fmu_dir)])
     # judged by the file it wrote; the exit status is the exit tests' subject
     assert out.exists(), f"status {proc.returncode}: {proc.stderr}"
     modules = set(np.load(out)["modules"].tolist())

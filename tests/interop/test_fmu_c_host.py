@@ -1,26 +1,28 @@
-"""Every FMU in a non-Python host: the `ecos` command line of the ecospy wheel (C++).
+"""Every FMU, of each kind, in a non-Python host: the `ecos` command line of the ecospy
+wheel (C++).
 
-The host gets the environment docs/fmus.md prescribes for any C/C++ importer
-(LD_PRELOAD of libpython). It runs in a child process and is judged by the CSV
-it writes: 20 steps of 0.05 s; the CSV has the rows t = 0 .. 0.95 (Ecos logs
-before each step, so the state after the last step is not written); for
-RemusPlant and Reference the library's numbers at the CSV's print precision
-(6 decimals).
+For the python kind the host gets the environment docs/fmus.md prescribes for any
+C/C++ importer (LD_PRELOAD of libpython); for the native kind none of it (no
+preload, no PYTHONHOME or PYTHONPATH: ``interop_hosts.host_env``). It runs in a
+child process and is judged by the CSV it writes: 20 steps of 0.05 s; the CSV has
+the rows t = 0 .. 0.95 (Ecos logs before each step, so the state after the last step
+is not written); for RemusPlant and Reference the library's numbers at the CSV's
+print precision (6 decimals).
 
-Exit status: FMUs that import scipy (plant/integrators.py imports it at module
-level; ComputedTorqueController builds a paper model) crash at the host's exit,
-after the CSV is complete: pythonfmu finalizes the interpreter when the host
-unloads the FMU, and scipy's _uarray extension crashes in that garbage
-collection (cause found in docs/interop.md); measured 7 crashes in 10 runs of
-ComputedTorqueController. Not random enough to mark a strict expected failure,
-so the exit status is asserted only for the FMUs that do not import scipy.
+Exit status (python kind; every native FMU must exit cleanly): FMUs that import
+scipy (plant/integrators.py imports it at module level; ComputedTorqueController
+builds a paper model) crash at the host's exit, after the CSV is complete: pythonfmu
+finalizes the interpreter when the host unloads the FMU, and scipy's _uarray
+extension crashes in that garbage collection (cause found in docs/interop.md);
+measured 7 crashes in 10 runs of ComputedTorqueController. Not random enough to mark
+a strict expected failure, so the exit status is asserted only for the FMUs that do
+not import scipy.
 """
 
 from __future__ import annotations
 
 import csv
 import importlib.util
-import os
 import subprocess
 import sysconfig
 from pathlib import Path
@@ -31,7 +33,6 @@ import pytest
 
 from remus_cosim.controller.reference import make_reference
 from remus_cosim.fmus.build import available_models
-from remus_cosim.fmus.testing import built_fmus
 from remus_cosim.plant.interface import PlantInputs
 from remus_cosim.plant.params import load_parameter_set
 from remus_cosim.plant.remus6dof import Remus6DOFPlant
@@ -46,14 +47,14 @@ IMPORTS_SCIPY = {"ComputedTorqueController"}
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(real_fmu_dir, fmu_kind, tmp_path_factory):
     """model -> (exit status, CSV rows as dicts), each FMU run once by the ecos CLI."""
-    fmus = built_fmus(tmp_path_factory.mktemp("fmus"))
+    fmus = {p.stem: p for p in sorted(real_fmu_dir.glob("*.fmu"))}
     ecos = hosts.ecos_executable(tmp_path_factory.mktemp("ecos_bin"))
-    env = dict(os.environ, LD_PRELOAD=str(LIBPYTHON))
+    env = hosts.host_env(fmu_kind)
     out = {}
     for model, path in fmus.items():
-        work = tmp_path_factory.mktemp(f"ecos_{model}")
+        work = tmp_path_factory.mktemp(f"ecos_{model}_{fmu_kind}")
         r = subprocess.run([str(ecos), "simulate", "--path", str(path), "--stopTime",
                             str(N * H), "--stepSize", str(H)], cwd=work, env=env,
                            capture_output=True, text=True, timeout=300)
@@ -82,8 +83,10 @@ def test_ecos_cli_runs_every_step(runs, model):
     assert float(rows[-1]["time"]) == pytest.approx((N - 1) * H)
 
 
-@pytest.mark.parametrize("model", sorted(set(available_models()) - IMPORTS_SCIPY))
-def test_ecos_cli_exits_cleanly(runs, model):
+@pytest.mark.parametrize("model", sorted(available_models()))
+def test_ecos_cli_exits_cleanly(runs, model, fmu_kind):
+    if fmu_kind == "python" and model in IMPORTS_SCIPY:
+        pytest.skip("python kind: imports scipy, which may crash at the host's exit (above)")
     assert runs[model][0] == 0, runs[model][2]
 
 

@@ -1,6 +1,6 @@
-"""Every FMU loads and steps in libcosim (libcosimpy) and Ecos (ecospy) and gives the
-library's own numbers (issue 4, portability). Each host runs in a child process
-(fmus.interop): a C++ host crash must not take pytest with it.
+"""Every FMU, of each kind (``real_fmu_dir``), loads and steps in libcosim (libcosimpy)
+and Ecos (ecospy) and gives the library's own numbers. Each host runs in a child
+process (fmus.interop): a C++ host crash must not take pytest with it.
 
 Tolerance: rtol 1e-10. The hosts compute the communication times from integer
 nanoseconds (libcosim) or their own counter (Ecos), so t differs from the
@@ -17,7 +17,6 @@ from remus_cosim.controller.baselines import ComputedTorque, Pid
 from remus_cosim.controller.rbf_smc import preset
 from remus_cosim.controller.reference import make_reference
 from remus_cosim.fmus.interop import HOSTS, run_in_subprocess
-from remus_cosim.fmus.testing import built_fmus
 from remus_cosim.plant.current import GaussMarkovCurrent
 from remus_cosim.plant.fossen import FossenRemus100Plant
 from remus_cosim.plant.interface import PlantInputs
@@ -98,8 +97,8 @@ CASES = {
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return built_fmus(tmp_path_factory.mktemp("fmus"))
+def fmus(real_fmu_dir):
+    return {p.stem: p for p in real_fmu_dir.glob("*.fmu")}
 
 
 def test_every_fmu_has_a_case(fmus):

@@ -69,7 +69,7 @@ def first_rows(request, real_fmu_dir, tmp_path_factory):
     sc = load_scenario(ROOT / "scenarios" / f"{name}.toml", fmu_dir=real_fmu_dir,
                        overrides=["simulation.stop=0.02", *SCENARIOS[name]])
     assert export_notes(sc) == [], export_notes(sc)
-    tmp = tmp_path_factory.mktemp(f"t0_{name}")
+    tmp = tmp_path_factory.mktemp(f"t0_{name}_{real_fmu_dir.name}")
     ssp = export_ssp(sc, tmp / f"{name}.ssp")
     folder = hosts.unzip(ssp, tmp / "unzipped")
     names = [f"{c}.{v}" for c, iface in sc.binding.interfaces.items()
