@@ -27,14 +27,15 @@ def test_every_declared_model_is_built(fmu_paths):
 
 
 @pytest.mark.parametrize("model", ALL)
-def test_fmpy_validate_reports_no_problem(fmu_paths, model):
-    assert validate_fmu(str(fmu_paths[model])) == []
+def test_fmpy_validate_reports_no_problem(kind_fmu_paths, model):
+    """Both kinds: the native FMU's description is the python kind's, plus its SourceFiles."""
+    assert validate_fmu(str(kind_fmu_paths[model])) == []
 
 
 @pytest.mark.parametrize("model", ALL)
-def test_fmutool_check_reports_no_problem(fmu_paths, model):
+def test_fmutool_check_reports_no_problem(kind_fmu_paths, model):
     fmutool = Path(sys.executable).with_name("fmutool")
-    r = subproc.run([str(fmutool), "-input", str(fmu_paths[model]), "-check"])
+    r = subproc.run([str(fmutool), "-input", str(kind_fmu_paths[model]), "-check"])
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     assert "This FMU seems to be compliant with FMI-2.0" in out, out

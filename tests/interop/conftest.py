@@ -45,7 +45,8 @@ def kind_folder(kind: str, tmp_path_factory) -> Path:
     """Every project FMU of ``kind``, built once per session into a temp folder.
 
     The python kind is the FMU area's build (``fmus.testing.built_fmus``, shared with
-    tests/fmus); the native kind is built for this machine's platform only.
+    tests/fmus); the native kind is the session's FMU cache (``fmus.kinds.cached_fmus``,
+    under the temp folder tests/conftest.py gives it), built for this machine only.
     """
     if kind not in _BUILT_KINDS:
         if kind == "python":
@@ -55,14 +56,14 @@ def kind_folder(kind: str, tmp_path_factory) -> Path:
                                            .values())).parent
         else:
             from remus_cosim.fmus.build import available_models
-            from remus_cosim.fmus.native.build import build_native_fmu, native_models
+            from remus_cosim.fmus.kinds import cached_fmus, fmu_kind_of
 
-            out = tmp_path_factory.mktemp("native_fmus")
-            missing = sorted(set(available_models()) - set(native_models()))
-            assert not missing, f"no native kind of {missing}"
-            for model in available_models():
-                build_native_fmu(model, out)
-            _BUILT_KINDS[kind] = out
+            folder = cached_fmus(available_models(), kind="native")
+            # the cache falls back to the python kind where a model has no native build
+            kinds = {p.stem: fmu_kind_of(p) for p in folder.glob("*.fmu")}
+            assert set(kinds) == set(available_models()), kinds
+            assert set(kinds.values()) == {"native"}, kinds
+            _BUILT_KINDS[kind] = folder
     return _BUILT_KINDS[kind]
 
 
