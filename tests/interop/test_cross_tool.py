@@ -11,6 +11,10 @@ time (``t0 + k h``; libcosim ``k * h_ns`` in integer ns; Ecos ``t += h``),
 a few ulps. The tolerance is 1e-9, absolute on values of order 1.
 The ``ecos`` CLI prints its CSV with C's ``%f`` (6 decimals), so its file
 is compared at that precision: |diff| <= 5e-7 plus rounding slack.
+
+The python kind only: the toy FMUs are pythonfmu scripts, and the preload
+test is about pythonfmu's binary (the native kind of the project's FMUs runs
+in the same hosts in test_cross_tool_scenarios.py and test_fmu_*.py).
 """
 
 from __future__ import annotations
