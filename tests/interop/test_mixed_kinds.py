@@ -39,7 +39,7 @@ def _max_scaled(a: dict, b: dict, names) -> float:
 
 def test_native_plant_with_python_controller_equals_all_python(python_fmu_dir,
                                                                tmp_path_factory):
-    from conftest import kind_folder
+    from fmu_kinds import kind_folder
 
     from remus_cosim.fmus.kinds import fmu_kind_of
 
@@ -58,7 +58,7 @@ def test_native_plant_with_python_controller_equals_all_python(python_fmu_dir,
 
 def test_cli_export_ssp_native_kind_runs_in_libcosim(tmp_path, tmp_path_factory):
     """``export-ssp --fmu-kind native`` packs native FMUs; libcosim runs the file as written."""
-    from conftest import kind_folder
+    from fmu_kinds import kind_folder
 
     from remus_cosim.fmus.kinds import fmu_kind_of
 

@@ -68,7 +68,7 @@ def _fmpy(fmu: Path, start: dict, outputs: list[str]) -> dict[str, float]:
 
 @pytest.fixture(scope="module")
 def native_dir(tmp_path_factory):
-    from conftest import kind_folder
+    from fmu_kinds import kind_folder
 
     return kind_folder("native", tmp_path_factory)
 
