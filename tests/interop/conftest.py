@@ -1,4 +1,4 @@
-"""Fixtures of the interop tests: toy FMUs, the toy scenario, its export."""
+"""Fixtures of the interop tests: toy FMUs, the toy scenario, its export, both FMU kinds."""
 
 from __future__ import annotations
 
@@ -37,11 +37,23 @@ def toy_ssp(toy_scenario, tmp_path_factory) -> Path:
     return export_ssp(toy_scenario, tmp_path_factory.mktemp("toy_export") / "toy_loop.ssp")
 
 
-@pytest.fixture(scope="session")
-def real_fmu_dir(tmp_path_factory) -> Path:
-    """Every project FMU, built by the project's builder into a temp folder."""
-    from remus_cosim.fmus.build import build_all
+from fmu_kinds import KINDS, kind_folder  # noqa: E402 (after the sys.path line)
 
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out)
-    return out
+
+@pytest.fixture(scope="session", params=KINDS)
+def fmu_kind(request) -> str:
+    """Each FMU kind in turn: a test that takes it (or ``real_fmu_dir``) runs once per kind."""
+    return request.param
+
+
+@pytest.fixture(scope="session")
+def real_fmu_dir(fmu_kind, tmp_path_factory) -> Path:
+    """Every project FMU of ``fmu_kind``, in a temp folder (one per kind and session)."""
+    return kind_folder(fmu_kind, tmp_path_factory)
+
+
+
+@pytest.fixture(scope="session")
+def python_fmu_dir(tmp_path_factory) -> Path:
+    """The python kind only: for the tests about pythonfmu itself."""
+    return kind_folder("python", tmp_path_factory)
