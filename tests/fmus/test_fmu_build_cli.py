@@ -1,4 +1,4 @@
-"""`remus-cosim build --out DIR [--kind K] [--only NAMES]` (runner.cli calls fmus.kinds.cli_build)."""
+"""`remus-cosim build --out DIR [--kind K] [--only NAMES]` (fmus.kinds.cli_build)."""
 
 from __future__ import annotations
 
