@@ -8,8 +8,10 @@ and ``documentation/index.html``.
 The compiler is ``python -m ziglang cc`` (the ``ziglang`` package: a C compiler and
 cross-compiler from PyPI, so no system compiler is needed) unless ``cc`` names one (``gcc``,
 ``clang``). Linux binaries target glibc 2.17 with zig (a 2012 baseline: RHEL/CentOS 7, Debian
-8, Ubuntu 14.04 and later load them). ``-ffp-contract=off``: no fused multiply-add, so every
-platform computes what the Python kind computes, operation for operation.
+8, Ubuntu 14.04 and later load them). ``-ffp-contract=off``: no fused multiply-add that the
+source does not spell out, so every platform rounds as the source says; where numpy's
+OpenBLAS kernels fuse (small matrix products, the inverse), the C calls ``fma()`` itself
+(docs/native.md).
 
     python -m remus_cosim.fmus.native.build --out DIR [MODEL ...] [--cc gcc]
 """
