@@ -96,9 +96,19 @@ class LocalPool:
             self._pool = self._start()
 
     def submit(self, pairs, keep_result):
+        from concurrent.futures import Future
+        from concurrent.futures.process import BrokenProcessPool
+
         from .campaign_worker import run_pairs
 
-        return self._pool.submit(run_pairs, self.key, pairs, keep_result)
+        try:
+            return self._pool.submit(run_pairs, self.key, pairs, keep_result)
+        except BrokenProcessPool as e:
+            # a worker died since the client last looked: the pairs count as in flight
+            # at that death, like the others the pool held
+            lost: Future = Future()
+            lost.set_exception(e)
+            return lost
 
     def wait_any(self, futures, timeout):
         from concurrent.futures import FIRST_COMPLETED, wait
@@ -354,8 +364,18 @@ def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
     in_flight: dict[Any, list] = {}
     exhausted = False
     crashes: dict[tuple[int, int], int] = {}
+    # A dead worker fails every pair the pool held, and any of them may have killed it.
+    # Each runs again alone; only a death while alone is counted against the pair, so a
+    # pair is never blamed for a death it merely shared a pool with.
+    suspects: list[tuple[int, int]] = []
+    alone = None  # the future of the suspect running alone
     while True:
-        while not stop.requested and not exhausted and len(in_flight) < window:
+        if suspects and not in_flight and not stop.requested:
+            pair = suspects.pop(0)
+            alone = executor.submit([pair], save_runs)
+            in_flight[alone] = [pair]
+        while (not stop.requested and not suspects and alone is None and not exhausted
+               and len(in_flight) < window):
             pair = next(todo, None)
             if pair is None:
                 exhausted = True
@@ -367,12 +387,16 @@ def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
             return "completed"
         for fut in executor.wait_any(list(in_flight), timeout=0.5):
             pairs = in_flight.pop(fut)
+            ran_alone = fut is alone
+            if ran_alone:
+                alone = None
             try:
                 rows = executor.result(fut)
             except Exception as e:  # a worker died (segfault, OOM, killed)
                 rows = []
+                executor.revive()  # before anything is handed to it again
                 for pair in pairs:
-                    crashes[pair] = crashes.get(pair, 0) + 1
+                    crashes[pair] = crashes.get(pair, 0) + ran_alone
                     if crashes[pair] >= 2:
                         rows.append({"run": pair[0], "variant": pair[1], "status": "crashed",
                                      "reason": f"the worker died twice running it "
@@ -380,8 +404,7 @@ def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
                                      "metrics": [None] * len(store.plan.metric_names),
                                      "trace": None, "wall_s": 0.0})
                     else:
-                        executor.revive()
-                        in_flight[executor.submit([pair], save_runs)] = [pair]
+                        suspects.append(pair)
             for row in rows:
                 store.append(row)
                 if save_runs:
