@@ -78,6 +78,63 @@ def test_distributions_have_their_moments(tmp_path):
     assert np.mean(X[:, 2]) == pytest.approx(0.4599, abs=0.01)
 
 
+def test_truncnormal_bounds_are_standardised_by_the_std(tmp_path):
+    """With std != 1 the bounds (low - mean) / std differ from low - mean: the draw's mean
+    and range are scipy's truncnorm on [low, high] (the std = 1 case cannot tell)."""
+    from scipy import stats
+
+    mean, std, low, high = 1.0, 2.0, 0.0, 3.0
+    fac = {"x1": f'{{ dist = "truncnormal", mean = {mean}, std = {std}, low = {low}, '
+                 f'high = {high} }}'}
+    X = load_campaign(_function_campaign(tmp_path, "lhs", runs=4000, factors=fac)).design
+    a, b = (low - mean) / std, (high - mean) / std
+    exact = stats.truncnorm.mean(a, b, loc=mean, scale=std)  # 1.4124
+    # one draw per stratum of 4000: the mean is within 1e-3 of the exact one (its
+    # standard error is ~1e-5; unstandardised bounds give a mean off by 0.2)
+    assert np.mean(X[:, 0]) == pytest.approx(exact, abs=1e-3)
+    assert X[:, 0].min() >= low and X[:, 0].max() <= high
+    assert X[:, 0].min() < low + 0.01 and X[:, 0].max() > high - 0.01  # the whole range
+
+
+def test_seed_column_j_of_run_i_is_seed_sequence_seed_i_j(tmp_path):
+    """Two seed factors (the benchmarks': current and sensor seeds), not next to each other:
+    column j is the factor's index in the file, and the two columns of a run differ."""
+    fac = {"x1": '{ dist = "uniform", low = 0.0, high = 1.0 }', "x2": '{ dist = "seed" }',
+           "x3": '{ dist = "uniform", low = 0.0, high = 1.0 }', "x4": '{ dist = "seed" }'}
+    X = load_campaign(_function_campaign(tmp_path, "random", runs=6, factors=fac)).design
+    for i in range(6):
+        for j in (1, 3):
+            word = np.random.SeedSequence([42, i, j]).generate_state(1, dtype=np.uint32)[0]
+            assert X[i, j] == int(word) & 0x7FFFFFFF, (i, j)
+        assert X[i, 1] != X[i, 3]
+
+
+def test_a_sobol_design_is_the_same_bits_when_loaded_again(tmp_path):
+    a = load_campaign(_function_campaign(tmp_path, "sobol", runs=64)).design
+    b = load_campaign(_function_campaign(tmp_path, "sobol", runs=64)).design
+    assert a.shape == (64 * 5, 3)
+    assert a.tobytes() == b.tobytes()
+    other = _function_campaign(tmp_path, "sobol", runs=64)
+    other.write_text(other.read_text().replace("seed = 42", "seed = 43"))
+    assert not np.array_equal(load_campaign(other).design, a)  # the seed decides it
+
+
+def test_sensitivity_ranks_by_spearman_not_pearson():
+    from scipy import stats
+
+    from remus_cosim.analysis.campaign_stats import spearman
+
+    x = np.linspace(0.0, 1.0, 50)
+    y = np.exp(8.0 * x)
+    assert stats.pearsonr(x, y).statistic < 0.8  # a linear correlation would say so
+    assert spearman(x, y) == pytest.approx(1.0, abs=1e-12)
+    assert spearman(x, -y ** 3) == pytest.approx(-1.0, abs=1e-12)
+    # ranks: one outlier does not move it
+    z = x.copy()
+    z[-1] = 1e9
+    assert spearman(x, z) == pytest.approx(1.0, abs=1e-12)
+
+
 def test_sobol_indices_of_ishigami_match_the_analytic_values(tmp_path):
     """The whole campaign path (design, workers, journal, tables, SALib) on Ishigami."""
     p = _function_campaign(tmp_path, "sobol", runs=1024)
@@ -95,6 +152,19 @@ def test_sobol_indices_of_ishigami_match_the_analytic_values(tmp_path):
             got, conf = idx[name][key], idx[name][f"{key}_conf"]
             assert abs(got - exact[key][i]) <= conf, (name, key, got, exact[key][i], conf)
             assert conf < 0.1  # intervals tight enough for the check to mean something
+    # the indices and their intervals are SALib's own for these runs and the campaign seed
+    # (95 %, the bootstrap seeded by the campaign seed: repeatable)
+    import pyarrow.parquet as pq
+    from SALib.analyze import sobol as salib_sobol
+
+    runs = pq.read_table(tmp_path / "out" / "runs.parquet").to_pydict()
+    assert runs["run"] == list(range(5120))
+    problem = {"num_vars": 3, "names": ["x1", "x2", "x3"], "bounds": [[0.0, 1.0]] * 3}
+    own = salib_sobol.analyze(problem, np.array(runs["y"]), calc_second_order=False,
+                              conf_level=0.95, num_resamples=200, seed=42)
+    for i, name in enumerate(("x1", "x2", "x3")):
+        for key in ("S1", "S1_conf", "ST", "ST_conf"):
+            assert idx[name][key] == float(own[key][i]), (name, key)
 
 
 def test_describe_and_paired_on_known_numbers():
