@@ -159,6 +159,69 @@ def test_sigkill_then_resume_equals_an_uninterrupted_campaign(fmu_dir, reference
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
 
 
+def _journal(folder):
+    """The journal's records by (run, variant), and its lines in order."""
+    lines = (folder / "journal.jsonl").read_text().splitlines(keepends=True)
+    return {(r["run"], r["variant"]): line for r, line in
+            ((json.loads(line), line) for line in lines)}, lines
+
+
+def _resumable(reference, out, lines):
+    """A folder holding the reference's campaign with ``lines`` as its journal."""
+    out.mkdir()
+    (out / "campaign.json").write_text((reference / "campaign.json").read_text())
+    (out / "journal.jsonl").write_text("".join(lines))
+    return out
+
+
+# an odd, asymmetric subset of the 6 x 2 pairs: one variant of some runs, both of one,
+# none of others (keyed by run alone, by variant alone or with the two swapped, the
+# resume runs a different set)
+SUBSET = [(0, 1), (2, 0), (2, 1), (3, 1), (5, 0)]
+
+
+def test_resume_from_an_asymmetric_subset_runs_exactly_the_missing_pairs(
+        fmu_dir, reference, tmp_path):
+    records, _ = _journal(reference)
+    out = _resumable(reference, tmp_path / "out", [records[k] for k in SUBSET])
+    plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
+    meta = run_campaign(plan, out, workers=2, resume=True, progress=False)
+    assert meta["status"] == "completed" and meta["done"] == 12
+    after, lines = _journal(out)
+    assert len(lines) == 12 and set(after) == set(records)  # each pair once
+    assert lines[:len(SUBSET)] == [records[k] for k in SUBSET]  # kept, not redone
+    for name in ("runs.parquet", "traces.parquet", "summary.json"):
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+
+
+def test_a_pair_recorded_twice_counts_by_its_first_record(fmu_dir, reference, tmp_path):
+    records, lines = _journal(reference)
+    key = (3, 1)
+    other = json.loads(records[key])
+    other.update(status="failed", reason="a second record of the pair",
+                 metrics=[123.0] * len(other["metrics"]))
+    other_line = json.dumps(other, separators=(",", ":")) + "\n"
+    plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
+    # recorded again after the first: the tables are the reference's
+    late = _resumable(reference, tmp_path / "late", [*lines, other_line])
+    meta = run_campaign(plan, late, resume=True, progress=False)
+    assert meta["status"] == "completed" and meta["done"] == 12
+    for name in ("runs.parquet", "traces.parquet", "summary.json"):
+        assert (late / name).read_bytes() == (reference / name).read_bytes(), name
+    # the other record first: it is the one in the tables, although the later one completed
+    first = _resumable(reference, tmp_path / "first",
+                       [other_line, *(ln for k, ln in records.items() if k != key),
+                        records[key]])
+    meta = run_campaign(plan, first, resume=True, progress=False)
+    assert meta["done"] == 12
+    rows = pq.read_table(first / "runs.parquet").to_pylist()
+    assert len(rows) == 12
+    row = rows[2 * key[0] + key[1]]
+    assert (row["run"], row["variant"]) == (3, "PidController")
+    assert row["status"] == "failed" and row["errors.depth.rms_all"] == 123.0
+    assert (first / "journal.jsonl").read_text().count("\n") == 13  # nothing run or dropped
+
+
 def test_sigterm_stops_cleanly_and_says_how_to_resume(fmu_dir, tmp_path):
     path = write_campaign(tmp_path, runs=40)
     out = tmp_path / "out"
