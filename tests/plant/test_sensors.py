@@ -123,6 +123,21 @@ def test_sample_and_hold_at_the_period():
     assert len(np.unique(np.round(shown, 9))) == 10  # one value per period, held
 
 
+def test_a_period_off_the_step_grid_samples_on_its_own_grid():
+    """0.05 s at h = 0.02 s (the missions' case): each sample is taken at the first step at
+    or after a multiple of the period, 0, 0.06, 0.10, 0.16, 0.20 s; counting the period from
+    the last sample instead would give 0, 0.06, 0.12, 0.18 s."""
+    h, period = 0.02, 0.05
+    rows, state = run(sensors(depth=Channel(period=period)), 11, h, eta=ramp)
+    shown = published_sample_times(rows, h)
+    taken = sorted(set(np.round(shown, 9)))
+    assert taken == [0.0, 0.06, 0.1, 0.16, 0.2]
+    # each is published one step after it was taken (no latency): at 0.02, 0.08, ...
+    np.testing.assert_allclose(shown, [0, 0, 0, 0.06, 0.06, 0.1, 0.1, 0.1, 0.16, 0.16, 0.2],
+                               atol=1e-12)
+    assert state.channels[CHANNELS.index("depth")].n_samples == 5
+
+
 @pytest.mark.parametrize("latency, delay", [(0.0, 0.01), (0.005, 0.01), (0.05, 0.05),
                                             (0.055, 0.06)])
 def test_latency_is_the_age_with_one_step_minimum(latency, delay):
