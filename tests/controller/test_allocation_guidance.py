@@ -214,6 +214,21 @@ def test_integral_resets_at_a_leg_switch():
     assert np.max(np.abs(y[end] - 50.0)) < 0.1
 
 
+def test_integral_los_zone_is_judged_on_the_cross_track_error_alone():
+    """Inside the zone the integral grows whatever its own value: y_e = 1 m with sigma y_int
+    = 8 m integrates (|y_e + sigma y_int| = 9 m would be outside a 5 m zone); y_e = 6 m with
+    sigma y_int = -8 m is held (|y_e + sigma y_int| = 2 m would be inside)."""
+    from remus_cosim.controller.guidance import LineLos, LosState
+
+    line = LineLos((0.0, 0.0), (100.0, 0.0), lookahead=10.0, integral_gain=0.4,
+                   integral_zone=5.0)
+    st, _ = line.step(LosState(y_int=20.0, t_prev=0.0), 10.0, 1.0, t=0.5)
+    w = 1.0 + 0.4 * 20.0
+    assert st.y_int == 20.0 + 0.5 * 10.0 * 1.0 / (100.0 + w * w)
+    st, _ = line.step(LosState(y_int=-20.0, t_prev=0.0), 10.0, 6.0, t=0.5)
+    assert st.y_int == -20.0
+
+
 def test_integral_los_zone_holds_the_integral_on_large_errors():
     """Conditional integration: y_int is held while |y_e| > zone; zone 0 always integrates
     (the old law, bit for bit)."""

@@ -72,6 +72,27 @@ def test_state_get_set_and_serialize_restore_exactly(make, model):
 
 
 @pytest.mark.parametrize("model", sorted(CASES))
+def test_a_saved_state_is_a_copy_its_outputs_come_back_before_any_step(make, model):
+    """Restore, then read without stepping: the outputs are those at the save. A state that
+    shared the instance's variables would hand back the outputs of the last step (the test
+    above steps after restoring, which recomputes them from the internal state)."""
+    start, inputs = CASES[model]
+    inst = make(model, **start)
+    run(inst, 5, inputs)
+    at_save = np.array(list(inst.outputs().values()))
+    saved = inst.slave.getFMUstate()
+    later = run(inst, 3, inputs, 5)
+    assert np.any(later[-1] != at_save)  # the outputs moved after the save
+    inst.slave.setFMUstate(saved)
+    np.testing.assert_array_equal(np.array(list(inst.outputs().values())), at_save)
+    # restoring does not use the saved state up: it comes back again after more steps
+    run(inst, 2, inputs, 5)
+    inst.slave.setFMUstate(saved)
+    np.testing.assert_array_equal(np.array(list(inst.outputs().values())), at_save)
+    inst.slave.freeFMUstate(saved)
+
+
+@pytest.mark.parametrize("model", sorted(CASES))
 def test_reset_gives_a_fresh_instance(make, model):
     start, inputs = CASES[model]
     inst = make(model, **start)

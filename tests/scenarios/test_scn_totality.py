@@ -55,6 +55,10 @@ def test_the_modelDescription_declares_ranges_and_choices(fmu_dir):
                                 "its item names: 'paper_steering', 'paper_diving', 'auv_6dof'"),
     ("plant.eta0=[0, 0, nan, 0, 0, 0]", "plant.eta0[3] = nan is not finite"),
     ("plant.substeps=4294967296", "plant.substeps = 4294967296 does not fit FMI's 32-bit"),
+    # one past the largest 32-bit Integer, on either side (2**32 alone cannot tell a
+    # signed bound from an unsigned one)
+    ("plant.substeps=2147483648", "plant.substeps = 2147483648 does not fit FMI's 32-bit"),
+    ("plant.substeps=-2147483649", "plant.substeps = -2147483649 does not fit FMI's 32-bit"),
 ])
 def test_a_parameter_the_fmu_would_refuse_fails_validation(fmu_dir, capsys, setting, message):
     status, text = _validate(fmu_dir, capsys, "paper_steering", setting)
@@ -67,6 +71,10 @@ def test_a_parameter_the_fmu_would_refuse_fails_validation(fmu_dir, capsys, sett
 def test_values_inside_the_range_pass(fmu_dir, capsys):
     status, text = _validate(fmu_dir, capsys, "paper_steering", "plant.substeps=3",
                              'controller.mode="paper_steering"', "plant.m=30.5")
+    assert status == 0, text
+    # the largest 32-bit Integer fits (the current's seed declares it as its maximum)
+    status, text = _validate(fmu_dir, capsys, "remus6dof_depth_heading_gauss_markov",
+                             "current.seed=2147483647")
     assert status == 0, text
 
 
