@@ -359,10 +359,15 @@ class Result:
         return self.values[:, self.columns.index(name)]
 
     def write_csv(self, path: str | Path) -> None:
-        """CSV: ``time`` first, then ``component.variable`` columns, 17 digits."""
-        table = np.column_stack([self.times, self.values])
-        header = ",".join(["time"] + self.columns)
-        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.17g")
+        """CSV: ``time`` first, then ``component.variable`` columns, through the run's own
+        writer (results_io.CsvStream), so :func:`read_csv` reads every float back exactly."""
+        from .results_io import CsvStream
+
+        stream = CsvStream(path, self.columns)
+        stream.write(self.times, self.values)
+        stream.close()
+        if stream.error is not None:
+            raise OSError(stream.error)
 
 
 def read_csv(path: str | Path) -> tuple[list[str], np.ndarray]:

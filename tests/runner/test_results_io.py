@@ -134,6 +134,50 @@ def test_run_json_says_running_first_then_the_end(tmp_path):
     assert not list(tmp_path.glob(".run.json.tmp"))
 
 
+def test_a_run_json_write_that_fails_half_way_leaves_the_previous_one(tmp_path):
+    """The final run.json does not fit under a file-size limit, so its write stops part
+    way (EFBIG): the previous, complete run.json is still there."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, signal, sys\n"
+        "from remus_cosim.runner.results_io import RunRecord\n"
+        "rec = RunRecord(sys.argv[1], {'scenario_name': 's'})\n"
+        "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+        "resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))\n"
+        "try:\n"
+        "    rec.finish('completed', notes=['x' * 100] * 1000)\n"
+        "except OSError as e:\n"
+        "    print('refused', e.errno)\n")
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.stdout.split() == ["refused", str(errno.EFBIG)], r.stderr
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["status"] == "running" and meta["scenario_name"] == "s"
+
+
+def test_result_write_csv_is_read_back_exactly(tmp_path):
+    """Result.write_csv writes through the run's own CSV writer: every float comes back bit
+    for bit (10 significant digits would not: 1/3, 0.1 + 0.2, a subnormal)."""
+    import math
+
+    from remus_cosim.runner.master import Result, read_csv
+
+    t = np.array([0.0, 0.1, 0.1 + 0.2, 1.0 / 3.0])
+    v = np.array([[math.pi * 1e5, -1e-300], [1.0 / 3.0, 5e-324], [np.nextafter(1.0, 2.0), -0.0],
+                  [1e300, 123456789.12345678]])
+    spare = np.full((2, 2), np.nan)  # rows the master allocated but did not record
+    res = Result(columns=["a.x", "b.y"], time=np.concatenate([t, [9.0, 9.0]]),
+                 data=np.vstack([v, spare]), n_rows=4, status="completed", steps_done=3,
+                 t_end=t[-1], wall_time=0.0)
+    res.write_csv(tmp_path / "r.csv")
+    cols, data = read_csv(tmp_path / "r.csv")
+    assert cols == ["a.x", "b.y"]
+    assert data.shape == (4, 3)
+    assert data.tobytes() == np.column_stack([t, v]).tobytes()
+
+
 def test_rows_per_block_is_about_one_simulated_second():
     assert rows_per_block(0.01, 1) == 100
     assert rows_per_block(0.01, 10) == 100  # recorded every 10th step: still 1 s
