@@ -1,5 +1,6 @@
 """Shared by every layer: tests/ on sys.path for the helper modules that live here (scn_fakes),
-a throw-away FMU cache, and a frozen copy of the FMU sources."""
+a throw-away FMU cache, a frozen copy of the FMU sources, and the ``long`` tests that run only
+with ``--run-long``."""
 
 import os
 import shutil
@@ -24,3 +25,20 @@ def source_copy(tmp_path):
     for pkg in ("plant", "controller", "fmus"):
         shutil.copytree(ROOT / pkg, root / pkg, ignore=shutil.ignore_patterns("__pycache__"))
     return root
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-long", action="store_true", default=False,
+                     help="also run the tests marked long (whole missions and runs that take "
+                          "minutes; CI passes it)")
+
+
+def pytest_collection_modifyitems(config, items):
+    # a long test checks what only a whole mission shows; the default run leaves it out so
+    # that it stays fast, and says so in its skip reason
+    if config.getoption("--run-long"):
+        return
+    skip = pytest.mark.skip(reason="long: whole missions and runs; pass --run-long to run it")
+    for item in items:
+        if "long" in item.keywords:
+            item.add_marker(skip)

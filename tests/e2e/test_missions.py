@@ -2,7 +2,8 @@
 
 - every mission runs to completion in the nominal case (no current, exact model) with
   each of the four controllers on both plants (one campaign per mission: 1 run x 8
-  variants on the local pool), with the mission's own goals for the RBF-SMC;
+  variants on the local pool), with the mission's own goals for the RBF-SMC (whole
+  missions: marked long, run with --run-long);
 - each shipped benchmark campaign runs end to end on the local pool at a reduced size
   (2 samples, the first part of the mission), every variant completing.
 """
@@ -70,6 +71,7 @@ collect = {collect}
 """
 
 
+@pytest.mark.long  # the whole of each mission, 8 variants: minutes a mission
 @pytest.mark.parametrize("mission", MISSIONS)
 def test_mission_completes_nominally_with_every_controller_on_both_plants(
         fmu_dir, tmp_path, mission):

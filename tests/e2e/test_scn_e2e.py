@@ -359,10 +359,16 @@ def test_sign_term_chatters_on_sensor_noise_and_the_boundary_layer_does_not(run)
     more than sat/tanh, with no better tracking; on the true state sat/tanh hardly move."""
     from remus_cosim.analysis.chattering import figures, markdown
 
+    from remus_cosim.controller.rbf_smc import preset
+
+    # tanh is the auv_6dof preset's own robust term: the scenarios' runs as they are (which
+    # other tests run too) are the tanh runs
+    assert preset("auv_6dof").robust == "tanh"
     rows = {}
     for robust in ("sign", "tanh"):
         for scenario in ("remus6dof_depth_heading_sensors", "remus6dof_depth_heading"):
-            out = run(scenario, "--set", f'controller.robust="{robust}"')
+            out = run(scenario) if robust == "tanh" else \
+                run(scenario, "--set", f'controller.robust="{robust}"')
             cols, data = read_csv(out / "results.csv")
             rows[robust, scenario] = figures(
                 data[:, 0], lambda n, c=cols, d=data: d[:, 1 + c.index(n)],
