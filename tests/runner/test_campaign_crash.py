@@ -4,12 +4,15 @@ its worker twice is recorded as ``crashed`` and the campaign goes on (docs/campa
 from __future__ import annotations
 
 import json
+import math
 
 import pyarrow.parquet as pq
 import pytest
 from worker_deaths import ALWAYS, ENV, ONCE
 
 from remus_cosim.runner.cli import main
+
+pytestmark = pytest.mark.slow  # a new pool of spawned workers after each death
 
 LEVELS = [float(x) for x in range(8)]
 
@@ -37,7 +40,7 @@ def test_a_run_that_kills_its_worker_twice_is_crashed_and_the_campaign_goes_on(
     crashed = by_x[ALWAYS]
     assert crashed["status"] == "crashed"
     assert "the worker died twice" in crashed["reason"]
-    assert crashed["y"] != crashed["y"]  # no value: NaN
+    assert math.isnan(crashed["y"])  # no value
     # every other run completed with its value, the one that died once among them:
     # no run is blamed for a death it only shared a pool with
     for x in LEVELS:
