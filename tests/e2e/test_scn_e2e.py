@@ -358,7 +358,6 @@ def test_sign_term_chatters_on_sensor_noise_and_the_boundary_layer_does_not(run)
     """The chattering table's claim (README): on the same noise, sgn(s) moves the fins
     more than sat/tanh, with no better tracking; on the true state sat/tanh hardly move."""
     from remus_cosim.analysis.chattering import figures, markdown
-
     from remus_cosim.controller.rbf_smc import preset
 
     # tanh is the auv_6dof preset's own robust term: the scenarios' runs as they are (which
