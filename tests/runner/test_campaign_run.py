@@ -185,7 +185,8 @@ def test_resume_from_an_asymmetric_subset_runs_exactly_the_missing_pairs(
     records, _ = _journal(reference)
     out = _resumable(reference, tmp_path / "out", [records[k] for k in SUBSET])
     plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
-    meta = run_campaign(plan, out, workers=2, resume=True, progress=False)
+    meta = run_campaign(plan, out, workers=2, resume=True, progress=False,
+                        report=False)
     assert meta["status"] == "completed" and meta["done"] == 12
     after, lines = _journal(out)
     assert len(lines) == 12 and set(after) == set(records)  # each pair once
@@ -204,7 +205,7 @@ def test_a_pair_recorded_twice_counts_by_its_first_record(fmu_dir, reference, tm
     plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
     # recorded again after the first: the tables are the reference's
     late = _resumable(reference, tmp_path / "late", [*lines, other_line])
-    meta = run_campaign(plan, late, resume=True, progress=False)
+    meta = run_campaign(plan, late, resume=True, progress=False, report=False)
     assert meta["status"] == "completed" and meta["done"] == 12
     for name in ("runs.parquet", "traces.parquet", "summary.json"):
         assert (late / name).read_bytes() == (reference / name).read_bytes(), name
@@ -212,7 +213,7 @@ def test_a_pair_recorded_twice_counts_by_its_first_record(fmu_dir, reference, tm
     first = _resumable(reference, tmp_path / "first",
                        [other_line, *(ln for k, ln in records.items() if k != key),
                         records[key]])
-    meta = run_campaign(plan, first, resume=True, progress=False)
+    meta = run_campaign(plan, first, resume=True, progress=False, report=False)
     assert meta["done"] == 12
     rows = pq.read_table(first / "runs.parquet").to_pylist()
     assert len(rows) == 12
