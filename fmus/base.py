@@ -197,6 +197,11 @@ def _nothing(*_args):
     return None
 
 
+def _settable_when_initialized(p: Port) -> bool:
+    return p.causality == "input" or (p.causality == "parameter"
+                                      and p.fmi_variability == "tunable")
+
+
 def _placeholders(ftype: str):
     return lambda vrs, *_: [_PLACEHOLDER[ftype]] * len(vrs)
 
@@ -241,15 +246,22 @@ class PortSlave(Fmi2Slave):
         self._real_vr = {i: p.name for i, p in enumerate(self.PORTS) if p.type == "Real"}
         self._real_settable_vr = {i: p.name for i, p in enumerate(self.PORTS)
                                   if p.type == "Real" and p.causality != "output"}
+        # after initialisation only inputs and tunable parameters may change (FMI 2.0:
+        # a fixed parameter is fixed once fmi2ExitInitializationMode has run)
+        self._real_settable_run_vr = {i: n for i, n in self._real_settable_vr.items()
+                                      if _settable_when_initialized(self.PORTS[i])}
         self._flat_name_cache: dict[tuple[str, ...], tuple[str, ...]] = {}
         self._real_readers: dict[tuple, Any] = {}  # value references -> reader (get_real)
         self._real_writers: dict[tuple, tuple[str, ...]] = {}  # -> names (set_real)
+        self._real_run_writers: dict[tuple, tuple[str, ...]] = {}  # the same, initialised
         self._outputs_on_demand(False)  # in case fmi2Reset re-runs __init__ in that mode
         self.initialized = False
         # FMI 2.0 phase: instantiated, initialization, initialized, terminated
         self.phase = "instantiated"
         self.failed: str | None = None  # why initialisation failed
         self.start_time = 0.0
+        # where the next step must start at the earliest: the end of the last one
+        self.t_next: float | None = None
 
     def _register(self, p: Port) -> None:
         conv = _CONVERT[p.type]
@@ -408,6 +420,11 @@ class PortSlave(Fmi2Slave):
                 self._fail(f"{call}: {p.name} (value reference {vr}) is an output; only "
                            "parameters and inputs can be set; the call had no effect")
                 return None
+            if setting and self.phase == "initialized" and not _settable_when_initialized(p):
+                self._fail(f"{call}: {p.name} (value reference {vr}) is a parameter of "
+                           f"variability {p.fmi_variability}: it cannot change after "
+                           "fmi2ExitInitializationMode; the call had no effect")
+                return None
             names.append(p.name)
         return names
 
@@ -460,6 +477,8 @@ class PortSlave(Fmi2Slave):
     def get_real(self, vrs):
         try:
             key = tuple(vrs)
+            if not key:  # nvr = 0: a valid call that reads nothing
+                return []
             read = self._real_readers.get(key)
             if read is None:
                 names = self._real_vr
@@ -473,12 +492,15 @@ class PortSlave(Fmi2Slave):
     def set_real(self, vrs, values):
         try:
             key = tuple(vrs)
-            names = self._real_writers.get(key)
+            if self.phase == "initialized":
+                writers, settable = self._real_run_writers, self._real_settable_run_vr
+            else:
+                writers, settable = self._real_writers, self._real_settable_vr
+            names = writers.get(key)
             if names is None or self.phase == "terminated":
-                settable = self._real_settable_vr
                 if self.phase == "terminated" or not all(vr in settable for vr in key):
                     return self._set("fmi2SetReal", vrs, values, "Real")
-                names = self._real_writers[key] = tuple(settable[vr] for vr in key)
+                names = writers[key] = tuple(settable[vr] for vr in key)
             # pythonfmu hands over Python floats; other callers may not
             self.v.update(zip(names, map(float, values), strict=False))  # as pythonfmu
         except BaseException as exc:  # noqa: BLE001
@@ -597,6 +619,12 @@ class PortSlave(Fmi2Slave):
             self._fail(f"step at t = {current_time!r} refused: the step size {step_size!r} "
                        "must be positive and finite", Fmi2Status.discard)
             return False
+        t_next = self.t_next
+        if t_next is not None and current_time < t_next - 1e-9 * max(1.0, abs(t_next)):
+            # going back needs fmi2SetFMUstate (which restores the time) or fmi2Reset
+            self._fail(f"step at t = {current_time!r} refused: the last step ended at "
+                       f"t = {t_next!r}; the communication point cannot go back in time")
+            return False
         v = self.v
         # one sum first: finite only if every input is; a non-finite sum (NaN, inf,
         # or an overflow of huge finite inputs) is decided by the per-input check
@@ -610,6 +638,7 @@ class PortSlave(Fmi2Slave):
             return False
         try:
             self.step(grid_time(current_time), step_size)
+            self.t_next = current_time + step_size
         except Diverged as exc:
             self._fail(f"step at t = {current_time!r} discarded: {exc}", Fmi2Status.discard)
             return False
@@ -624,8 +653,10 @@ class PortSlave(Fmi2Slave):
     # {"__invalid__": why}: fmi2SetFMUstate then logs why and changes nothing.
     @_never_raises("fmi2GetFMUstate", _invalid_state)
     def _get_fmu_state(self) -> dict[str, Any]:
+        # before initialisation the model has no internal state yet (setup makes it)
         return {"v": dict(self.v), "initialized": self.initialized, "phase": self.phase,
-                "failed": self.failed, "internal": encode(self.internal_state())}
+                "failed": self.failed, "t_next": self.t_next,
+                "internal": encode(self.internal_state()) if self.initialized else None}
 
     @_never_raises("fmi2SetFMUstate", _nothing)
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
@@ -664,6 +695,8 @@ class PortSlave(Fmi2Slave):
         self.initialized = state["initialized"]
         self.phase = state.get("phase", "initialized" if self.initialized else "instantiated")
         self.failed = state.get("failed")
+        t_next = state.get("t_next")
+        self.t_next = float(t_next) if isinstance(t_next, (int, float)) else None
         if self.initialized:
             self.restore_internal_state(decode_like(self.internal_state(), state["internal"]))
 

@@ -26,6 +26,7 @@ import importlib
 import os
 import re
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -181,8 +182,36 @@ def patch_exit_use_after_free(elf: bytes) -> bytes:
     return bytes(out)
 
 
+GUARD_SOURCE = Path(__file__).resolve().parent / "guard" / "fmi2_guard.c"
+# fixed flags, no debug information (which would carry the build folder): the same
+# compiler gives the same bytes
+GUARD_FLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall")
+
+
+def compile_guard(model: str, guid: str, slave_module: str) -> bytes:
+    """The FMU's Linux binary: fmus/guard/fmi2_guard.c compiled for this model."""
+    for name, value in (("model", model), ("guid", guid), ("slave module", slave_module)):
+        if not re.fullmatch(r"[A-Za-z0-9_{}-]+", value or ""):
+            raise BuildError(f"{model}: the {name} {value!r} cannot be compiled into the guard")
+    cc = os.environ.get("CC", "cc")
+    with tempfile.TemporaryDirectory(prefix="remus_guard_") as tmp:
+        out = Path(tmp) / "guard.so"
+        cmd = [cc, *GUARD_FLAGS, f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
+               f'-DSLAVE_MODULE="{slave_module}"', "-o", str(out), str(GUARD_SOURCE), "-ldl"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise BuildError(f"{model}: the FMU's binary needs a C compiler ({cc!r}, set CC "
+                             f"to choose another): {exc}") from None
+        if proc.returncode != 0:
+            raise BuildError(f"{model}: compiling {GUARD_SOURCE.name} with {cc} failed:\n"
+                             + proc.stderr[-2000:])
+        return out.read_bytes()
+
+
 def source_hash(spec: ModelSpec, files: dict[str, bytes], patched: bool = True) -> str:
     runtime = f"pythonfmu {pythonfmu.__version__}" + (f" + {EXIT_PATCH}" if patched else "")
+    runtime += " + guard " + hashlib.sha256(GUARD_SOURCE.read_bytes()).hexdigest()
     h = hashlib.sha256(f"{spec.name}\0{runtime}\0".encode())
     for rel in sorted(files):
         h.update(rel.encode() + b"\0" + hashlib.sha256(files[rel]).digest())
@@ -432,6 +461,7 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT,
         files[f"{res}/pythonfmu/{f.name}"] = f.read_bytes()
     bins = PYTHONFMU_DIR / "resources" / "binaries"
     needs: dict[str, str] = {}
+    runtimes: dict[str, bytes] = {}  # platform -> pythonfmu's Linux runtime
     for f in sorted(bins.rglob("*")):
         if f.suffix == ".so" or (f.suffix == ".dll" and win64):
             data = f.read_bytes()
@@ -439,7 +469,9 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT,
                 needs = elf_version_needs(data)
                 if patch_runtime:
                     data = patch_exit_use_after_free(data)
-            files[f"binaries/{f.parent.name}/{spec.name}{f.suffix}"] = data
+                runtimes[f.parent.name] = data
+            else:
+                files[f"binaries/{f.parent.name}/{spec.name}{f.suffix}"] = data
 
     with tempfile.TemporaryDirectory(prefix="remus_build_") as tmp:
         staged = Path(tmp)
@@ -457,6 +489,12 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT,
     files["documentation/index.html"] = documentation_html(cls, needs, win64).encode()
     files["modelDescription.xml"] = parseString(tostring(xml, "utf-8")).toprettyxml(
         indent="  ", encoding="UTF-8")
+    # Linux: the guard (fmus/guard/fmi2_guard.c) is what the host loads; it checks the
+    # host's arguments and forwards to pythonfmu's runtime shipped next to it
+    for platform, data in runtimes.items():
+        files[f"binaries/{platform}/{spec.name}_pythonfmu.so"] = data
+        files[f"binaries/{platform}/{spec.name}.so"] = compile_guard(
+            spec.name, xml.get("guid"), slave_module)
 
     target = out_dir / f"{spec.name}.fmu"
     tmp_target = target.with_suffix(".fmu.part")
