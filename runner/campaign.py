@@ -369,6 +369,11 @@ def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
             pairs = in_flight.pop(fut)
             try:
                 rows = executor.result(fut)
+            except KeyboardInterrupt:  # a worker's run was stopped by a signal: not done
+                if stop.requested:
+                    return "interrupted"
+                in_flight[executor.submit(pairs, save_runs)] = pairs
+                continue
             except Exception as e:  # a worker died (segfault, OOM, killed)
                 rows = []
                 for pair in pairs:

@@ -120,7 +120,10 @@ class WorkerState:
                 self._run_function(run, row)
             else:
                 self._run_scenario(run, vi, row, keep_result)
-        except Exception as e:  # the campaign goes on; the row says what happened
+        except KeyboardInterrupt:
+            raise  # not done: the client redoes it or stops
+        except BaseException as e:  # noqa: BLE001 - the campaign goes on (a function that
+            # calls exit() included); the row says what happened
             row["status"], row["reason"] = "error", f"{type(e).__name__}: {e}"
         row["wall_s"] = time.perf_counter() - t0
         return row

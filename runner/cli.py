@@ -139,6 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `remus-cosim info X | head`
         sys.stderr.close()
         return 0
+    except KeyboardInterrupt:  # Ctrl-C before a command's own handling of it
+        print(f"remus-cosim {args.command}: interrupted", file=sys.stderr)
+        return 130
     return status
 
 

@@ -708,6 +708,10 @@ class Master:
         if threading.current_thread() is not threading.main_thread():
             return lambda: None
         previous = signal.getsignal(signal.SIGINT)
+        if previous is signal.SIG_IGN:
+            # the process was told to ignore Ctrl-C (a campaign's pool worker: the
+            # client owns it and stops the campaign); a run here must not undo that
+            return lambda: None
 
         def handler(signum, frame):
             if self._interrupted:

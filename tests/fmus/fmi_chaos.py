@@ -16,6 +16,12 @@ sequence and call), so a subprocess that hangs or dies says where.
 
 Prints one JSON line on stdout at the end: calls made, status counts and
 every fmi2Fatal seen (an FMU here must never answer fmi2Fatal).
+
+``--hostile`` runs fixed sequences instead, on every FMU: fmi2Instantiate
+with each form of resource location (valid URI forms, misses, another FMU's
+resources and GUID), fmi2SetString with invalid UTF-8, reads and writes of
+nothing (nvr = 0), a fixed parameter set after initialisation, a step going
+back in time; the JSON line maps each FMU and case to the status seen.
 """
 
 from __future__ import annotations
@@ -170,6 +176,131 @@ def one_call(rng: random.Random, live: Live) -> tuple[str, int]:
     return "fmi2Terminate", f["fmi2Terminate"](c)
 
 
+# ------------------------------------------------------------------ hostile sequences
+# Each returns {case: outcome}; run by --hostile. An outcome is the status (or
+# "NULL"/"instance" for fmi2Instantiate) and, where it matters, what was observed.
+def _callbacks(log):
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(log)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    return cb
+
+
+def resource_locations(fmu: Fmu, other: Fmu, scratch: Path, log) -> dict[str, str]:
+    """fmi2Instantiate with every form of resource location a host may send."""
+    import shutil
+    from urllib.parse import quote
+
+    f = FMU2Slave(guid=fmu.md.guid, unzipDirectory=fmu.dir,
+                  modelIdentifier=fmu.md.coSimulation.modelIdentifier, instanceName="r")._functions
+    res = (Path(fmu.dir) / "resources").resolve()
+    spaced = scratch / "with space" / "résumé"
+    shutil.copytree(res, spaced, dirs_exist_ok=True)
+    deleted = scratch / "deleted"
+    shutil.copytree(res, deleted, dirs_exist_ok=True)
+    shutil.rmtree(deleted)
+    cases = {
+        "file:///abs": res.as_uri(), "file:/abs": "file:" + str(res),
+        "file://localhost/abs": "file://localhost" + str(res), "file:///abs/": res.as_uri() + "/",
+        "plain absolute path": str(res), "percent-encoded space and UTF-8": spaced.as_uri(),
+        "unencoded space": "file://" + str(spaced),
+        "missing folder": (scratch / "nowhere").as_uri(),
+        "FMU root instead of resources/": res.parent.as_uri(),
+        "deleted resources/": deleted.as_uri(), "a file, not a folder": (
+            res / "slavemodule.txt").as_uri(),
+        "another FMU's resources": (Path(other.dir) / "resources").resolve().as_uri(),
+        "other host": "file://example.org" + quote(str(res)), "http URI": "http://x/resources",
+        "relative path": "resources", "empty string": "", "NULL": None,
+        "bad percent escape": res.as_uri() + "%G0", "percent-encoded NUL": res.as_uri() + "%00",
+    }
+    out = {}
+    cb = _callbacks(log)
+    for case, loc in cases.items():
+        c = f["fmi2Instantiate"](b"r", 1, fmu.md.guid.encode(),
+                                 None if loc is None else loc.encode(), ctypes.byref(cb), 0, 0)
+        out[case] = "instance" if c else "NULL"
+        if c:
+            f["fmi2FreeInstance"](c)
+    for case, guid in (("wrong GUID", b"{00000000-0000-0000-0000-000000000000}"),
+                       ("another FMU's GUID", other.md.guid.encode()), ("NULL GUID", None)):
+        c = f["fmi2Instantiate"](b"r", 1, guid, res.as_uri().encode(), ctypes.byref(cb), 0, 0)
+        out[case] = "instance" if c else "NULL"
+        if c:
+            f["fmi2FreeInstance"](c)
+    c = f["fmi2Instantiate"](b"r", 0, fmu.md.guid.encode(), res.as_uri().encode(),
+                             ctypes.byref(cb), 0, 0)
+    out["model exchange"] = "instance" if c else "NULL"
+    if c:
+        f["fmi2FreeInstance"](c)
+    return out
+
+
+def strings_and_variability(fmu: Fmu, log) -> dict[str, object]:
+    """Strings that are not UTF-8, empty reads, fixed parameters, time going back."""
+    u, d = ctypes.c_uint, ctypes.c_double
+    live = Live(fmu, "s", fmu.md.guid, log)
+    f, c = live.f, live.c
+    out: dict[str, object] = {}
+    st = ctypes.c_void_p()
+    out["fmi2GetFMUstate before initialisation"] = f["fmi2GetFMUstate"](c, ctypes.byref(st))
+    if st.value:
+        out["fmi2SetFMUstate of it"] = f["fmi2SetFMUstate"](c, st)
+        f["fmi2FreeFMUstate"](c, ctypes.byref(st))
+    strings = [v.valueReference for v in fmu.vars if v.type == "String"] or [0]
+    for case, raw in (("invalid UTF-8", b"\xff\xfe"), ("truncated UTF-8", b"caf\xc3"),
+                      ("UTF-16 surrogate", b"\xed\xa0\x80"), ("overlong", b"\xc0\xaf")):
+        vals = (ctypes.c_char_p * 1)(raw)
+        out[f"fmi2SetString {case}"] = f["fmi2SetString"](c, (u * 1)(strings[0]), 1, vals)
+    out["fmi2SetString NULL value"] = f["fmi2SetString"](
+        c, (u * 1)(strings[0]), 1, (ctypes.c_char_p * 1)(None))
+    for name in ("Real", "Integer", "Boolean", "String"):
+        out[f"fmi2Get{name} nvr = 0"] = f[f"fmi2Get{name}"](c, None, 0, None)
+        out[f"fmi2Set{name} nvr = 0"] = f[f"fmi2Set{name}"](c, None, 0, None)
+    f["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0)
+    f["fmi2EnterInitializationMode"](c)
+    f["fmi2ExitInitializationMode"](c)
+    fixed = [v for v in fmu.vars if v.causality == "parameter" and v.type == "Real"
+             and v.variability == "fixed"]
+    if fixed:
+        vr = (u * 1)(fixed[0].valueReference)
+        before, after = (d * 1)(), (d * 1)()
+        f["fmi2GetReal"](c, vr, 1, before)
+        out["fmi2SetReal fixed parameter after initialisation"] = f["fmi2SetReal"](
+            c, vr, 1, (d * 1)(before[0] + 1.0))
+        f["fmi2GetReal"](c, vr, 1, after)
+        out["fixed parameter unchanged"] = after[0] == before[0]
+    out["fmi2DoStep 0 -> 0.1"] = f["fmi2DoStep"](c, 0.0, 0.1, 1)
+    out["fmi2DoStep 0.1 -> 0.2"] = f["fmi2DoStep"](c, 0.1, 0.1, 1)
+    out["fmi2DoStep back to 0"] = f["fmi2DoStep"](c, 0.0, 0.1, 1)
+    out["fmi2DoStep on from 0.2"] = f["fmi2DoStep"](c, 0.2, 0.1, 1)
+    saved = ctypes.c_void_p()
+    f["fmi2GetFMUstate"](c, ctypes.byref(saved))
+    out["fmi2DoStep 0.3 -> 0.4"] = f["fmi2DoStep"](c, 0.3, 0.1, 1)
+    out["fmi2SetFMUstate at 0.3"] = f["fmi2SetFMUstate"](c, saved)
+    out["fmi2DoStep 0.3 again after the restore"] = f["fmi2DoStep"](c, 0.3, 0.1, 1)
+    f["fmi2FreeFMUstate"](c, ctypes.byref(saved))
+    out["fmi2Reset"] = f["fmi2Reset"](c)
+    f["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0)
+    f["fmi2EnterInitializationMode"](c)
+    f["fmi2ExitInitializationMode"](c)
+    out["fmi2DoStep from 0 after fmi2Reset"] = f["fmi2DoStep"](c, 0.0, 0.1, 1)
+    f["fmi2FreeInstance"](c)
+    return out
+
+
+def hostile(fmus: list[Fmu], work: Path, log) -> dict[str, dict]:
+    report = {}
+    for i, fmu in enumerate(fmus):
+        other = fmus[(i + 1) % len(fmus)]
+        name = fmu.md.modelName
+        print(f"hostile: {name} resource locations", file=sys.stderr, flush=True)
+        report[name] = resource_locations(fmu, other, work / f"scratch_{name}", log)
+        print(f"hostile: {name} strings and variability", file=sys.stderr, flush=True)
+        report[name].update(strings_and_variability(fmu, log))
+    return report
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("fmu_dir")
@@ -177,6 +308,9 @@ def main(argv=None) -> int:
     ap.add_argument("--sequences", type=int, default=100)
     ap.add_argument("--calls", type=int, default=40, help="calls per sequence (at most)")
     ap.add_argument("--work", default=None, help="where to extract (default: a temp folder)")
+    ap.add_argument("--hostile", action="store_true",
+                    help="the fixed hostile sequences (resource locations, strings, "
+                         "variability, time) on every FMU instead of random ones")
     args = ap.parse_args(argv)
     import tempfile
 
@@ -190,6 +324,10 @@ def main(argv=None) -> int:
     def log(env, instance, status, category, message):
         messages[0] += 1
 
+    if args.hostile:
+        report = hostile(fmus, work, log)
+        print(json.dumps({"hostile": report, "log_messages": messages[0]}))
+        return 0
     calls = 0
     counts["start-up:0"] = 0
     for seq in range(args.sequences):
@@ -198,7 +336,13 @@ def main(argv=None) -> int:
             fmu = rng.choice(fmus)
             guid = fmu.md.guid if rng.random() < 0.85 else "{00000000-0000-0000-0000-000000000000}"
             print(f"seq {seq}: instantiate {fmu.md.modelName}", file=sys.stderr, flush=True)
-            live = Live(fmu, f"i{j}", guid, log)
+            try:
+                live = Live(fmu, f"i{j}", guid, log)
+            except Exception:  # fmpy: fmi2Instantiate returned NULL
+                key = "instantiate(wrong GUID):NULL" if guid != fmu.md.guid else \
+                    "instantiate:NULL"
+                counts[key] = counts.get(key, 0) + 1
+                continue
             lives.append(live)
             if rng.random() < 0.6:  # a proper start-up first, so steps and states get exercised
                 f, c = live.f, live.c
@@ -207,7 +351,7 @@ def main(argv=None) -> int:
                             f["fmi2ExitInitializationMode"](c)]
                 counts["start-up:" + str(max(statuses))] = (
                     counts.get("start-up:" + str(max(statuses)), 0) + 1)
-        for _ in range(rng.randint(1, args.calls)):
+        for _ in range(rng.randint(1, args.calls) if lives else 0):
             live = rng.choice(lives)
             name, status = one_call(rng, live)
             print(f"seq {seq}: {live.fmu.md.modelName}.{live.name} {name} -> {status}",

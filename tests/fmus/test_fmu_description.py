@@ -196,7 +196,7 @@ def test_stated_glibc_needs_are_the_binary_s_own():
 def test_win64_runtime_only_on_request(source_copy, tmp_path):
     plain = zipfile.ZipFile(build_fmu("Reference", tmp_path / "a", src_root=source_copy))
     assert [n for n in plain.namelist() if n.startswith("binaries/")] == [
-        "binaries/linux64/Reference.so"]
+        "binaries/linux64/Reference.so", "binaries/linux64/Reference_pythonfmu.so"]
     win = zipfile.ZipFile(build_fmu("Reference", tmp_path / "b", src_root=source_copy,
                                     win64=True))
     assert "binaries/win64/Reference.dll" in win.namelist()

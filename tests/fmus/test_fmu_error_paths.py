@@ -138,3 +138,49 @@ def test_random_call_sequences_never_crash(fmu_paths, tmp_path, seed):
     # the sequences really reached the interesting states
     assert c.get("fmi2DoStep:0", 0) > 100 and c.get("fmi2DoStep:2", 0) > 100
     assert c.get("fmi2SetFMUstate:0", 0) > 100 and c.get("fmi2DeSerializeFMUstate:0", 0) > 50
+
+
+VALID_LOCATIONS = ("file:///abs", "file:/abs", "file://localhost/abs", "file:///abs/",
+                   "plain absolute path", "percent-encoded space and UTF-8", "unencoded space")
+MISSES = ("missing folder", "FMU root instead of resources/", "deleted resources/",
+          "a file, not a folder", "another FMU's resources", "other host", "http URI",
+          "relative path", "empty string", "NULL", "bad percent escape", "percent-encoded NUL",
+          "wrong GUID", "another FMU's GUID", "NULL GUID", "model exchange")
+
+
+def test_hostile_sequences_are_answered_without_a_crash(fmu_paths, tmp_path):
+    """Resource locations, strings, nvr = 0, fixed parameters, time going back: every FMU."""
+    fmu_dir = Path(next(iter(fmu_paths.values()))).parent
+    p = subprocess.run([sys.executable, str(CHAOS), str(fmu_dir), "--hostile", "--work",
+                        str(tmp_path)], capture_output=True, text=True, timeout=600)
+    last = p.stderr.strip().splitlines()[-1:] if p.stderr.strip() else []
+    assert p.returncode == 0, f"exit status {p.returncode} (crash); last: {last}"
+    report = json.loads(p.stdout.strip().splitlines()[-1])["hostile"]
+    assert sorted(report) == sorted(fmu_paths)
+    for model, seen in report.items():
+        assert {c: seen[c] for c in VALID_LOCATIONS} == dict.fromkeys(VALID_LOCATIONS,
+                                                                      "instance"), model
+        assert {c: seen[c] for c in MISSES} == dict.fromkeys(MISSES, "NULL"), model
+        for case in ("invalid UTF-8", "truncated UTF-8", "UTF-16 surrogate", "overlong",
+                     "NULL value"):
+            assert seen[f"fmi2SetString {case}"] == ERROR, (model, case)
+        for name in ("Real", "Integer", "Boolean", "String"):
+            assert seen[f"fmi2Get{name} nvr = 0"] == 0 and seen[f"fmi2Set{name} nvr = 0"] == 0
+        assert seen["fmi2GetFMUstate before initialisation"] == 0, model
+        assert seen["fmi2SetFMUstate of it"] == 0, model
+        if "fixed parameter unchanged" in seen:
+            assert seen["fmi2SetReal fixed parameter after initialisation"] == ERROR, model
+            assert seen["fixed parameter unchanged"] is True, model
+        assert seen["fmi2DoStep back to 0"] == ERROR, model
+        for case in ("fmi2DoStep 0 -> 0.1", "fmi2DoStep 0.1 -> 0.2", "fmi2DoStep on from 0.2",
+                     "fmi2DoStep 0.3 again after the restore",
+                     "fmi2DoStep from 0 after fmi2Reset"):
+            assert seen[case] == 0, (model, case)
+
+
+def test_state_before_initialisation_logs_nothing(make):
+    inst = make("RemusPlant", initialize=False)
+    st = inst.slave.getFMUstate()
+    inst.slave.setFMUstate(st)
+    inst.slave.freeFMUstate(st)
+    assert inst.messages == []

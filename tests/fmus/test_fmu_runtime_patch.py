@@ -50,7 +50,7 @@ def test_patch_changes_one_instruction_and_the_fmus_ship_it(fmu_paths):
     assert len(changed) == 1
     assert (original[changed[0]], patched[changed[0]]) == (0x55, 0xC3)  # push %rbp -> ret
     with zipfile.ZipFile(fmu_paths["Reference"]) as z:
-        assert z.read("binaries/linux64/Reference.so") == patched
+        assert z.read("binaries/linux64/Reference_pythonfmu.so") == patched
 
 
 def test_patch_refuses_a_runtime_it_does_not_know():

@@ -186,6 +186,35 @@ def test_sigterm_stops_cleanly_and_says_how_to_resume(fmu_dir, tmp_path):
     assert pq.read_table(out / "runs.parquet").num_rows == meta["done"]  # readable, partial
 
 
+def test_terminal_ctrl_c_to_the_process_group_stops_like_one_sigint(fmu_dir, tmp_path):
+    # a terminal sends SIGINT to the whole foreground group: the client and its workers
+    path = write_campaign(tmp_path, runs=40)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "remus_cosim.runner.cli", "campaign",
+                             str(path), "--out", str(out), "--fmu-dir", str(fmu_dir),
+                             "--workers", "2", "--quiet", "--no-report"],
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        journal = out / "journal.jsonl"
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            if journal.exists() and journal.read_bytes().count(b"\n") >= 2:
+                break
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert "--resume" in err
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["status"] == "interrupted" and 2 <= meta["done"] < 80
+    assert pq.read_table(out / "runs.parquet").num_rows == meta["done"]
+
+
 def test_failures_and_timeouts_are_recorded_and_the_campaign_goes_on(fmu_dir, tmp_path):
     text = SHORT.format(runs=4, sampler="random").replace(
         '"current.seed" = { dist = "seed" }',
