@@ -57,7 +57,8 @@ class Uniform(_Dist):
     dist: Literal["uniform"]
     low: float
     high: float
-    levels: int | None = Field(None, ge=2, description="grid sampler: this many even levels")
+    levels: int | None = Field(None, ge=2, le=MAX_RUNS,
+                               description="grid sampler: this many even levels")
 
     @model_validator(mode="after")
     def _bounds(self) -> Uniform:
@@ -295,25 +296,18 @@ class _Problems(list):
 
 
 def _read(path: Path) -> dict:
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise ScenarioError([Problem(str(path), "", f"cannot read the file: {e.strerror}")]) \
-            from None
-    try:
-        return tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as e:
-        raise ScenarioError([Problem(str(path), "", f"not UTF-8 text (byte {e.start})")]) \
-            from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError([Problem(str(path), "", f"not valid TOML: {e}")]) from None
+    from remus_cosim.scenarios.schema import parse_toml_file
+
+    return parse_toml_file(path)
 
 
 def is_campaign_file(path: str | Path) -> bool:
     """A TOML file with a ``base`` or ``function`` and no ``components``: a campaign."""
+    from remus_cosim.scenarios.schema import parse_toml_file
+
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        data = parse_toml_file(Path(path))
+    except ScenarioError:  # the scenario loader reports it
         return False
     return ("base" in data or "function" in data) and "components" not in data
 
@@ -334,7 +328,7 @@ def load_campaign(path: str | Path, fmu_dir: str | Path | None = None,
     ``runs`` replaces the file's ``runs`` (tests and quick looks). Raises
     :class:`ScenarioError` listing every problem.
     """
-    from .sampling import design_matrix
+    from .sampling import design_matrix, planned_rows
 
     path = Path(path)
     file = str(path)
@@ -394,6 +388,15 @@ def load_campaign(path: str | Path, fmu_dir: str | Path | None = None,
             add("metrics.higher_is_better", f"{key!r} is not a collected metric")
     if problems:
         raise ScenarioError(problems)
+    # counted before the design is drawn: a design of 10**9 rows would not fit in memory
+    n_rows = planned_rows(campaign, factors)
+    if n_rows * max(1, len(variants)) > MAX_RUNS:
+        what = "the grid's points" if campaign.sampler == "grid" else "runs"
+        raise ScenarioError([Problem(file, "runs", f"{n_rows} {what} x "
+                                                   f"{max(1, len(variants))} variants = "
+                                                   f"{n_rows * max(1, len(variants))} runs: "
+                                                   f"more than the {MAX_RUNS} a campaign may "
+                                                   "have")])
     try:
         design = design_matrix(campaign, factors)
     except ValueError as e:

@@ -60,6 +60,24 @@ def sobol_problem(names: list[str]) -> dict:
     return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
 
 
+def planned_rows(campaign, factors) -> int:
+    """How many rows design_matrix would draw, counted without drawing (exact ints)."""
+    sampled = [f for f in factors if not isinstance(f.spec, Seed)]
+    if campaign.sampler == "grid":
+        return math.prod(_n_levels(f) for f in sampled)
+    n = int(campaign.runs or 0)
+    return n * (len(sampled) + 2) if campaign.sampler == "sobol" else n
+
+
+def _n_levels(f) -> int:
+    spec = f.spec
+    n = getattr(spec, "levels", None)
+    if isinstance(n, int) and not isinstance(spec, tuple):
+        return n
+    levels = f.levels
+    return len(levels) if levels is not None else 1
+
+
 def design_matrix(campaign, factors) -> np.ndarray:
     """runs x factors, float64 (seeds are whole numbers below 2**31: exact)."""
     sampled = [j for j, f in enumerate(factors) if not isinstance(f.spec, Seed)]

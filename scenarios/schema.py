@@ -505,15 +505,77 @@ def _fmt_path(loc: tuple) -> str:
     return out
 
 
-def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
-    """Read TOML and resolve ``extends`` (tables merge, arrays replace)."""
+# A scenario or campaign file is a few kB written by hand; anything far bigger, or
+# not a regular file (a device, a FIFO, a socket), is refused before it is read:
+# /dev/zero would be read until memory runs out, a FIFO would block for ever.
+MAX_FILE_BYTES = 1_000_000
+# tables and arrays inside one another; deeper is refused before anything walks it
+# (tomllib, the merge of extends and the schema all recurse)
+MAX_NESTING = 32
+MAX_EXTENDS = 16  # files in one extends chain
+
+
+def read_file_bytes(path: Path) -> bytes:
+    """The bytes of a scenario or campaign file; ScenarioError if it is not a regular
+    file of at most MAX_FILE_BYTES."""
+    import os
+    import stat
+
     try:
-        text = path.read_bytes().decode("utf-8")
+        st = os.stat(path)
+    except RuntimeError:  # a symbolic link loop (Path methods in some versions)
+        raise ScenarioError([Problem(str(path), "", "cannot read the file: symbolic link "
+                                                    "loop")]) from None
     except OSError as e:
-        problem = Problem(str(path), "", f"cannot read the file: {e.strerror}")
-        raise ScenarioError([problem]) from None
+        raise ScenarioError([Problem(str(path), "", f"cannot read the file: {e.strerror}")]) \
+            from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(
+            st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(
+            st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+        raise ScenarioError([Problem(str(path), "", f"not a regular file ({kind}); give a "
+                                                    "TOML file")])
+    if st.st_size > MAX_FILE_BYTES:
+        raise ScenarioError([Problem(str(path), "", f"{st.st_size} bytes: larger than the "
+                                                    f"{MAX_FILE_BYTES} bytes a scenario or "
+                                                    "campaign file may have")])
+    try:
+        # O_NONBLOCK: should the file have been swapped for a FIFO since, no wait
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        with os.fdopen(fd, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise ScenarioError([Problem(str(path), "", f"cannot read the file: {e.strerror}")]) \
+            from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError([Problem(str(path), "", f"larger than the {MAX_FILE_BYTES} bytes "
+                                                    "a scenario or campaign file may have")])
+    return raw
+
+
+def nesting_depth(data: Any) -> int:
+    """How deep tables and arrays nest in ``data`` (iterative: no recursion limit)."""
+    deepest, todo = 0, [(data, 1)]
+    while todo:
+        x, d = todo.pop()
+        if isinstance(x, dict | list):
+            deepest = max(deepest, d)
+            if d <= MAX_NESTING:
+                todo.extend((v, d + 1) for v in (x.values() if isinstance(x, dict) else x))
+    return deepest
+
+
+def parse_toml_file(path: Path) -> dict:
+    """Read and parse one TOML file; every problem as a ScenarioError naming the file."""
+    raw = read_file_bytes(path)
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raise ScenarioError([Problem(str(path), "", "starts with a UTF-8 byte order mark "
+                                                    "(BOM), which TOML does not allow; save "
+                                                    "it as UTF-8 without BOM")])
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
-        line = path.read_bytes()[: e.start].count(b"\n") + 1
+        line = raw[: e.start].count(b"\n") + 1
         problem = Problem(str(path), "", f"not UTF-8 text: byte 0x{e.object[e.start]:02x} at "
                                          f"line {line} (offset {e.start}); TOML files are "
                                          "UTF-8, save it as UTF-8")
@@ -522,6 +584,17 @@ def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError([Problem(str(path), "", f"not valid TOML: {e}")]) from None
+    except RecursionError:
+        data = None
+    if data is None or nesting_depth(data) > MAX_NESTING:
+        raise ScenarioError([Problem(str(path), "", f"tables or arrays nested more than "
+                                                    f"{MAX_NESTING} deep")])
+    return data
+
+
+def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
+    """Read TOML and resolve ``extends`` (tables merge, arrays replace)."""
+    data = parse_toml_file(path)
     base = data.pop("extends", None)
     if base is None:
         return data
@@ -531,13 +604,21 @@ def _read_toml(path: Path, seen: tuple[Path, ...] = ()) -> dict:
     if "\0" in base:
         raise ScenarioError([Problem(str(path), "extends",
                                      f"{base!r} is not a file name (it holds a NUL character)")])
-    base_path = (path.parent / base).resolve()
-    if base_path in seen or base_path == path.resolve():
+    try:
+        base_path = (path.parent / base).resolve()
+        here = path.resolve()
+    except (RuntimeError, OSError) as e:  # a symbolic link loop
+        raise ScenarioError([Problem(str(path), "extends", f"{base!r} cannot be resolved: "
+                                                           f"{e}")]) from None
+    if base_path in seen or base_path == here:
         raise ScenarioError([Problem(str(path), "extends", f"circular extends of {base!r}")])
+    if len(seen) + 1 >= MAX_EXTENDS:
+        raise ScenarioError([Problem(str(path), "extends", f"more than {MAX_EXTENDS} files "
+                                                           "in one extends chain")])
     if not path_exists(base_path):
         raise ScenarioError([Problem(str(path), "extends", f"file {base!r} not found "
                                                            f"(looked in {path.parent})")])
-    parent = _read_toml(base_path, seen + (path.resolve(),))
+    parent = _read_toml(base_path, seen + (here,))
     # a variant differs from its base by definition: never inherit its reference result
     parent.pop("reference_result", None)
     return _merge(parent, data)
