@@ -440,6 +440,17 @@ def cli_campaign(args) -> int:
     plan = load_or_report(str(path), args.fmu_dir, args.runs)
     if plan is None:
         return EXIT_USER_ERROR
+    from .campaign_spec import function_refusal, import_function
+
+    why = function_refusal(plan.function, getattr(args, "allow_function", None))
+    if why is None and plan.function is not None:
+        try:
+            import_function(plan.function)
+        except ValueError as e:
+            why = str(e)
+    if why is not None:
+        _err(f"{path}: {why}")
+        return EXIT_USER_ERROR
     try:
         security = dask_security(args.tls_ca, args.tls_cert, args.tls_key)
         meta = run_campaign(plan, args.out, workers=args.workers, scheduler=args.scheduler,
@@ -485,6 +496,12 @@ def cli_validate_campaign(args) -> int:
     if plan is None:
         return EXIT_USER_ERROR
     n = len(plan.labels)
+    from .campaign_spec import function_refusal
+
+    if function_refusal(plan.function, None):
+        _err(f"{args.scenario}: note: function = {plan.function!r} was not imported (validate "
+             "never runs a file's code); `campaign` runs it only with --allow-function "
+             f"{plan.function}")
     print(f"{args.scenario}: OK: campaign of {plan.n_runs} samples x {n} "
           f"variant{'' if n == 1 else 's'} ({', '.join(plan.labels)}), {len(plan.factors)} "
           "factors, sampler "

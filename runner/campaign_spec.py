@@ -438,20 +438,40 @@ def _check_sampler(c: Campaign, add) -> None:
             add("factors", "the sobol sampler needs at least one continuous factor")
 
 
+# Functions shipped with remus-cosim that a campaign may name without an opt-in; any
+# other "module:function" is code the campaign file's author chose, run only when the
+# command line names it too (--allow-function, docs/campaigns.md "Security").
+SHIPPED_FUNCTIONS = ("remus_cosim.runner.testfunctions:ishigami",)
+_FUNCTION_RE = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*")
+
+
 def _check_function(c: Campaign, add) -> None:
+    # the form only: validating a file never imports what it names
+    if not _FUNCTION_RE.fullmatch(c.function or ""):
+        add("function", f"{c.function!r} is not of the form module:function (dotted names)")
+
+
+def function_refusal(function: str | None, allowed: list[str] | None) -> str | None:
+    """Why a campaign's function may not run (None if it may): not shipped, not allowed."""
+    if function is None or function in SHIPPED_FUNCTIONS or function in (allowed or ()):
+        return None
+    return (f"function = {function!r} names code to import and run; it is not one of the "
+            f"shipped functions ({', '.join(SHIPPED_FUNCTIONS)}): run it only if you trust "
+            f"the file, with --allow-function {function}")
+
+
+def import_function(function: str):
+    """The callable a campaign names; ValueError saying why not."""
     import importlib
 
-    mod, _, fn = (c.function or "").partition(":")
-    if not mod or not fn:
-        add("function", f"{c.function!r} is not of the form module:function")
-        return
+    mod, _, fn = function.partition(":")
     try:
         obj = getattr(importlib.import_module(mod), fn, None)
     except ImportError as e:
-        add("function", f"cannot import {mod!r}: {e}")
-        return
+        raise ValueError(f"function: cannot import {mod!r}: {e}") from None
     if not callable(obj):
-        add("function", f"{mod} has no function {fn!r}")
+        raise ValueError(f"function: {mod} has no function {fn!r}")
+    return obj
 
 
 def _variant_overrides(c: Campaign) -> list[tuple[str, tuple[str, ...]]]:

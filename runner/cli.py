@@ -91,6 +91,9 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--save-runs", action="store_true",
                        help="also write every run's full results.csv under runs/")
         p.add_argument("--no-report", action="store_true", help="skip figures and HTML")
+        p.add_argument("--allow-function", action="append", metavar="MODULE:FUNCTION",
+                       help="run this function of a function campaign (code the file names; "
+                            "the shipped ones need no permission)")
         p.add_argument("--quiet", action="store_true", help="no progress output")
     elif name == "bench":
         p.add_argument("--fmu-dir", default="build/fmus",

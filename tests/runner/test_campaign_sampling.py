@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -111,3 +114,51 @@ def test_describe_and_paired_on_known_numbers():
     assert p["ci95"][1] - p["mean_diff"] == pytest.approx(3.182446 * 0.957427 / 2, rel=1e-5)
     assert p["win_rate"] == pytest.approx((2 + 0.5) / 4)  # lower is better; a tie counts half
     assert paired(a, b, lower_is_better=False)["win_rate"] == pytest.approx((1 + 0.5) / 4)
+
+
+def _code_campaign(tmp_path, function):
+    p = tmp_path / "code.toml"
+    p.write_text(f'schema_version = 1\nfunction = "{function}"\nruns = 2\nsampler = "random"\n'
+                 '[factors]\nx1 = { dist = "uniform", low = 0, high = 1 }\n'
+                 '[metrics]\ncollect = ["y"]\n')
+    return p
+
+
+def test_validate_never_imports_the_function_a_campaign_names(tmp_path):
+    # `this` prints the Zen of Python when imported; a module that does not exist
+    # would be "cannot import" if validate imported it
+    for function in ("this:zen", "no_such_module_here:f", "os:system"):
+        p = subprocess.run([sys.executable, "-m", "remus_cosim.runner.cli", "validate",
+                            str(_code_campaign(tmp_path, function))],
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        assert "Beautiful is better" not in p.stdout + p.stderr
+        assert "was not imported" in p.stderr and f"--allow-function {function}" in p.stderr
+
+
+def test_running_a_function_that_is_not_shipped_needs_the_opt_in(tmp_path):
+    path = _code_campaign(tmp_path, "this:zen")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "remus_cosim.runner.cli", "campaign", str(path), "--out",
+           str(out), "--fmu-dir", str(tmp_path), "--quiet"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "Beautiful is better" not in p.stdout + p.stderr
+    assert "--allow-function this:zen" in p.stderr and not out.exists()
+    # named on the command line, it is imported (and `this` has no function zen)
+    p = subprocess.run(cmd + ["--allow-function", "this:zen"], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 2 and "has no function 'zen'" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_a_function_that_calls_exit_is_an_error_row(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "exiting_fn.py").write_text("import sys\n\ndef f(x1):\n    sys.exit(3)\n")
+    plan = load_campaign(_code_campaign(tmp_path, "exiting_fn:f"))
+    meta = run_campaign(plan, tmp_path / "out", workers=1, progress=False, report=False)
+    assert meta["status"] == "completed" and meta["done"] == 2
+    rows = [json.loads(line) for line in (tmp_path / "out" / "journal.jsonl").read_text()
+            .splitlines()]
+    assert [r["status"] for r in rows] == ["error", "error"]
+    assert all("SystemExit: 3" in r["reason"] for r in rows)
