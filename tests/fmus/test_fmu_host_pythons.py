@@ -9,18 +9,22 @@ needed, on stderr and, with logging on, at fmi2Fatal.
 Interpreters: ``REMUS_HOST_PYTHONS`` (paths, separated by ``os.pathsep``), else
 ``~/.pyenv/versions/3.X.*/bin/python3`` and ``python3.X`` on PATH. A version
 that is absent is skipped, saying so. Venvs are made once on demand under
-``REMUS_HOST_VENVS`` (default ``/tmp/remus-host-venvs``) with ``pip install
-numpy fmpy``; a failing pip fails the test. Run just these with
+``REMUS_HOST_VENVS`` (default: ``remus-host-venvs-<uid>`` in the temporary
+folder, this user's only) with ``pip install numpy fmpy``, under a lock so two
+test runs at once never make the same venv together; a failing pip fails the
+test. Run just these with
 ``pytest -m hostpython``.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -57,16 +61,36 @@ def host_python(version: str) -> str:
     if base is None:
         pytest.skip(f"no CPython {version} on this machine (looked in REMUS_HOST_PYTHONS, "
                     f"~/.pyenv/versions, python{version} on PATH)")
-    venv = Path(os.environ.get("REMUS_HOST_VENVS", "/tmp/remus-host-venvs")) / version
+    root = venv_root()
+    venv = root / version
     python = venv / "bin" / "python"
     ready = venv / "remus-ready"
-    if not ready.exists():
-        for cmd in ([base, "-m", "venv", "--clear", str(venv)],
-                    [str(python), "-m", "pip", "install", "-q", "numpy", "fmpy"]):
-            r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
-            assert r.returncode == 0, f"{' '.join(cmd)} failed:\n{r.stdout}\n{r.stderr}"
-        ready.write_text("numpy fmpy\n")
+    # two test runs on one machine share the venvs: one makes a venv while the other
+    # waits for it, instead of both clearing and installing into the same folder
+    with open(root / f"{version}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not ready.exists():
+            for cmd in ([base, "-m", "venv", "--clear", str(venv)],
+                        [str(python), "-m", "pip", "install", "-q", "numpy", "fmpy"]):
+                r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+                assert r.returncode == 0, f"{' '.join(cmd)} failed:\n{r.stdout}\n{r.stderr}"
+            ready.write_text("numpy fmpy\n")
     return str(python)
+
+
+def venv_root() -> Path:
+    """REMUS_HOST_VENVS, else this user's own folder in the temporary folder (mode 0700).
+
+    Per user: a venv whose Python the tests run must not be one another user could
+    have made or changed.
+    """
+    given = os.environ.get("REMUS_HOST_VENVS")
+    root = Path(given) if given else Path(tempfile.gettempdir()) / f"remus-host-venvs-{os.getuid()}"
+    root.mkdir(mode=0o700, parents=True, exist_ok=True)
+    if not given and (root.stat().st_uid != os.getuid() or root.stat().st_mode & 0o022):
+        pytest.fail(f"{root} belongs to another user or others can write to it; remove it "
+                    "or set REMUS_HOST_VENVS")
+    return root
 
 
 def probe(python: str, fmus: list[Path], logging_on: bool, *extra: str) -> tuple[dict, str]:
@@ -126,3 +150,37 @@ def test_host_without_numpy_fails_instantiation_with_one_line(fmu_paths):
     line = f"OceanCurrent FMU (remus-cosim): {NEED}; numpy cannot be imported by this host's"
     assert err.count("fmi2Fatal: ") == 1 and f"fmi2Fatal: {line}" in err
     assert [m[0] for m in r["log"]] == [4] and line in r["log"][0][1]
+
+
+def test_two_runs_at_once_make_a_venv_once(tmp_path, monkeypatch):
+    """Two test runs on one machine: one makes the venv, the other waits and uses it."""
+    import threading
+    import time
+
+    made = []
+
+    def fake_run(cmd, **kwargs):
+        made.append(cmd[1:3])
+        if cmd[1:3] == ["-m", "venv"]:
+            Path(cmd[-1], "bin").mkdir(parents=True, exist_ok=True)
+        time.sleep(0.3)  # long enough for the other run to look in between
+        return subprocess.CompletedProcess(cmd, 0, "", "")
+
+    monkeypatch.setenv("REMUS_HOST_VENVS", str(tmp_path))
+    monkeypatch.setattr(sys.modules[__name__], "find_interpreter", lambda v: sys.executable)
+    monkeypatch.setattr(subprocess, "run", fake_run)
+    got = []
+    runs = [threading.Thread(target=lambda: got.append(host_python("3.99"))) for _ in range(2)]
+    for t in runs:
+        t.start()
+    for t in runs:
+        t.join(timeout=30)
+    assert got == [str(tmp_path / "3.99" / "bin" / "python")] * 2
+    assert made == [["-m", "venv"], ["-m", "pip"]]  # once, not once per run
+
+
+def test_the_default_venv_folder_is_this_users(monkeypatch):
+    monkeypatch.delenv("REMUS_HOST_VENVS", raising=False)
+    root = venv_root()
+    assert root.name == f"remus-host-venvs-{os.getuid()}"
+    assert root.stat().st_uid == os.getuid() and not root.stat().st_mode & 0o022
