@@ -175,6 +175,10 @@ def dask_security(tls_ca: str | None, tls_cert: str | None, tls_key: str | None)
                     require_encryption=True)
 
 
+class SchedulerLost(RuntimeError):
+    """The Dask scheduler went away mid-campaign: nothing more can be run there."""
+
+
 class DaskPool:
     """Runs pairs as Dask tasks; the plugin gives each worker its FMUs once."""
 
@@ -195,6 +199,7 @@ class DaskPool:
         fmu_bytes = {name: Path(p).read_bytes() for name, p in plan.fmu_paths.items()}
         self._client.register_plugin(_make_plugin(key, plan, fmu_bytes))
         self.key = key
+        self.address = address
         n = len(self._client.scheduler_info(n_workers=-1).get("workers", {}))
         self.workers = max(1, n)
 
@@ -204,26 +209,47 @@ class DaskPool:
         return self._client.submit(run_pairs, self.key, pairs, keep_result, pure=False)
 
     def wait_any(self, futures, timeout):
+        from concurrent.futures import CancelledError
+
         from distributed import wait
 
         try:
             done, _ = wait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED")
         except TimeoutError:
             return set()
+        except (CancelledError, OSError) as e:  # the client cancels all when it loses it
+            raise self._lost(e) from None
         return set(done)
 
-    @staticmethod
-    def result(future):
-        return future.result()
+    def result(self, future):
+        from concurrent.futures import CancelledError
+
+        try:
+            return future.result()
+        except (CancelledError, OSError) as e:  # nothing here cancels a single task
+            raise self._lost(e) from None
+
+    def _lost(self, e: BaseException) -> SchedulerLost:
+        import logging
+
+        # the client's own reconnection attempts would log tracebacks of the same loss
+        for name in ("distributed", "distributed.client", "distributed.core",
+                     "distributed.comm"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+        where = "the local Dask cluster" if self.address == "local" else \
+            f"the Dask scheduler {self.address}"
+        return SchedulerLost(f"{where} is gone ({type(e).__name__}); the runs in flight are "
+                             "not done")
 
     def revive(self) -> None:
         """Dask reschedules the tasks of a lost worker itself."""
 
     def close(self, cancel: bool = False) -> None:
+        if self._client.status == "running":
+            with contextlib.suppress(Exception):
+                self._client.unregister_worker_plugin(f"remus-cosim-{self.key}")
         with contextlib.suppress(Exception):
-            self._client.unregister_worker_plugin(f"remus-cosim-{self.key}")
-        with contextlib.suppress(Exception):
-            self._client.close()
+            self._client.close(timeout=10)
         if self._cluster is not None:
             with contextlib.suppress(Exception):
                 self._cluster.close()
@@ -365,10 +391,18 @@ def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
             return "interrupted"
         if not in_flight:
             return "completed"
-        for fut in executor.wait_any(list(in_flight), timeout=0.5):
+        try:
+            ready = executor.wait_any(list(in_flight), timeout=0.5)
+        except SchedulerLost as e:
+            print(f"campaign: {e}", file=bar.stream, flush=True)
+            return "interrupted"
+        for fut in ready:
             pairs = in_flight.pop(fut)
             try:
                 rows = executor.result(fut)
+            except SchedulerLost as e:
+                print(f"campaign: {e}", file=bar.stream, flush=True)
+                return "interrupted"
             except KeyboardInterrupt:  # a worker's run was stopped by a signal: not done
                 if stop.requested:
                     return "interrupted"

@@ -41,8 +41,10 @@ def _free_port() -> int:
 
 
 @contextlib.contextmanager
-def dask_cluster(tmp_path: Path, n_workers: int = 2, tls: dict | None = None):
-    """Yield the address of a scheduler with ``n_workers`` single-thread worker processes."""
+def dask_cluster(tmp_path: Path, n_workers: int = 2, tls: dict | None = None,
+                 processes: list | None = None):
+    """Yield the address of a scheduler with ``n_workers`` single-thread worker processes
+    (their Popen objects, scheduler first, appended to ``processes`` if given)."""
     port = _free_port()
     proto = "tls" if tls else "tcp"
     address = f"{proto}://127.0.0.1:{port}"
@@ -50,7 +52,7 @@ def dask_cluster(tmp_path: Path, n_workers: int = 2, tls: dict | None = None):
     if tls:
         tls_args = ["--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key",
                     tls["key"]]
-    procs = []
+    procs = processes if processes is not None else []
     logs = []
 
     def start(cmd, name):
@@ -210,3 +212,38 @@ def test_unreachable_scheduler_is_a_clear_error(fmu_dir, tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 1 and "Traceback" not in err
     assert f"127.0.0.1:{port}" in err
+
+
+def test_losing_the_scheduler_stops_the_campaign_with_what_is_done(fmu_dir, tmp_path):
+    """The scheduler killed mid-campaign: one line, the tables, "interrupted", the resume."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    path = write_campaign(tmp_path, runs=40)
+    out = tmp_path / "out"
+    procs: list = []
+    with dask_cluster(tmp_path, processes=procs) as address:
+        proc = subprocess.Popen([sys.executable, "-m", "remus_cosim.runner.cli", "campaign",
+                                 str(path), "--out", str(out), "--fmu-dir", str(fmu_dir),
+                                 "--scheduler", address, "--quiet", "--no-report"],
+                                start_new_session=True, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        try:
+            journal = out / "journal.jsonl"
+            deadline = time.monotonic() + 300
+            while time.monotonic() < deadline and proc.poll() is None:
+                if journal.exists() and journal.read_bytes().count(b"\n") >= 2:
+                    break
+                time.sleep(0.05)
+            os.killpg(procs[0].pid, signal.SIGKILL)  # the scheduler
+            _, err = proc.communicate(timeout=180)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "is gone" in err and address in err, err[-2000:]
+    assert "--resume" in err
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["status"] == "interrupted" and 2 <= meta["done"] < 80
+    assert pq.read_table(out / "runs.parquet").num_rows == meta["done"]
