@@ -10,8 +10,8 @@
  * model refuses (it has no way to map a refusal to fmi2Error). This library is
  * what the host loads: it checks the arguments, refuses what the runtime
  * cannot survive with a log line saying what and where, and forwards the rest.
- * The model logs every refusal at fmi2Error (fmus/base.py); a call during
- * which it did so answers fmi2Error here, as FMI 2.0 asks.
+ * The model logs every refusal at fmi2Error (fmus/base.py); a set or a step
+ * during which it did so answers fmi2Error here, as FMI 2.0 asks.
  *
  * Built by fmus/build.py with MODEL_IDENTIFIER, MODEL_GUID and SLAVE_MODULE
  * defined (the model's name, its GUID and the slave module named by
@@ -360,7 +360,19 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
     return fmi2OK;
 }
 
-/* Forward a call; fmi2Error if the model logged an error (a refusal) meanwhile. */
+/* The model refuses a call by logging at fmi2Error. For the calls that change its
+ * values or its time (fmi2Set<Type>, fmi2DoStep) that is the call's status: a value
+ * it did not take, a step it did not make. The other calls keep the runtime's answer
+ * (docs/fmus.md): a failed initialisation answers fmi2OK with NaN outputs and every
+ * later step refused, a state it cannot restore leaves the state as it was. */
+static int escalates(const char *call)
+{
+    return strcmp(call, "fmi2DoStep") == 0 || strcmp(call, "fmi2SetReal") == 0
+        || strcmp(call, "fmi2SetInteger") == 0 || strcmp(call, "fmi2SetBoolean") == 0
+        || strcmp(call, "fmi2SetString") == 0;
+}
+
+/* Forward a call; fmi2Error if it escalates and the model logged an error meanwhile. */
 #define FORWARD(ret_name, params, args)                                                    \
     EXPORT fmi2Status ret_name params                                                      \
     {                                                                                      \
@@ -372,7 +384,7 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, si
             return fmi2Error;                                                              \
         g->worst = fmi2OK;                                                                 \
         fmi2Status st_ = f args;                                                             \
-        if (g->worst >= fmi2Error && st_ < fmi2Error)                                        \
+        if (g->worst >= fmi2Error && st_ < fmi2Error && escalates(#ret_name))                \
             st_ = fmi2Error;                                                                 \
         return st_;                                                                         \
     }
@@ -439,7 +451,7 @@ FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Strin
             return fmi2Error;                                                              \
         g->worst = fmi2OK;                                                                 \
         fmi2Status st_ = f(g->inner, vr, n, v);                                              \
-        if (g->worst >= fmi2Error && st_ < fmi2Error)                                        \
+        if (g->worst >= fmi2Error && st_ < fmi2Error && escalates(#fn))                      \
             st_ = fmi2Error;                                                                 \
         return st_;                                                                         \
     }

@@ -1,5 +1,9 @@
 """FMI error paths that other hosts take: each one answered, logged, and the process carries on.
 
+A set the FMU does not take and a step it does not make answer fmi2Error (the
+FMU's binary, fmus/guard, sees the refusal logged at fmi2Error); the other
+refusals answer fmi2OK with the message at fmi2Error (docs/fmus.md).
+
 pythonfmu 0.7.0 turns a Python exception into fmi2Fatal and releases the
 slave's objects twice (docs/fmus.md); before the fix, the random sequences
 below crashed the process (segfault in the garbage collector) within the
@@ -27,6 +31,13 @@ def _errors(inst: Instance) -> list[str]:
     return [m for s, _, m in inst.messages if s == ERROR]
 
 
+def _set(inst: Instance, typ: str, vr: int, value) -> int:
+    """fmi2Set<typ> of one value, through the C function: the status as a number."""
+    ctype = ctypes.c_double if typ == "Real" else ctypes.c_int
+    return inst.slave._functions[f"fmi2Set{typ}"](
+        inst.slave.component, (ctypes.c_uint * 1)(vr), 1, (ctype * 1)(value))
+
+
 def _vr(inst: Instance, name: str) -> int:
     return inst.vars[name].valueReference
 
@@ -39,7 +50,7 @@ def plant(make):
 def test_unknown_value_reference_is_logged_and_ignored(plant):
     n = len(plant.md.modelVariables)
     assert plant.slave.getReal([n + 3]) == [pytest.approx(float("nan"), nan_ok=True)]
-    plant.slave.setReal([n + 3], [1.0])
+    assert _set(plant, "Real", n + 3, 1.0) == ERROR  # a value it did not take
     errs = _errors(plant)
     assert len(errs) == 2
     assert f"fmi2GetReal: unknown value reference {n + 3} (RemusPlant has 0..{n - 1})" in errs[0]
@@ -51,8 +62,8 @@ def test_unknown_value_reference_is_logged_and_ignored(plant):
 def test_wrong_type_and_output_as_input(plant):
     vr = _vr(plant, "eta[1]")
     before = plant.get("eta")
-    plant.slave.setInteger([vr], [3])
-    plant.slave.setReal([vr], [5.0])
+    assert _set(plant, "Integer", vr, 3) == ERROR
+    assert _set(plant, "Real", vr, 5.0) == ERROR
     assert plant.slave.getString([vr]) == [b""]
     errs = _errors(plant)
     assert "fmi2SetInteger: eta[1] (value reference" in errs[0] and "of type Real" in errs[0]
@@ -64,7 +75,7 @@ def test_wrong_type_and_output_as_input(plant):
 def test_set_after_terminate_is_refused(plant):
     vr = _vr(plant, "rudder")
     plant.slave.terminate()
-    plant.slave.setReal([vr], [0.1])
+    assert _set(plant, "Real", vr, 0.1) == ERROR
     f = plant.slave._functions
     assert f["fmi2DoStep"](plant.slave.component, 0.0, 0.01, 1) == 2  # fmi2Discard
     plant.freed = True

@@ -136,11 +136,10 @@ def test_python_3_10_fails_instantiation_with_one_line(fmu_paths, logging_on):
     assert [ln for ln in err.splitlines() if "fmi2Fatal" in ln] == [
         next(ln for ln in err.splitlines() if ln.startswith("fmi2Fatal: " + line))]
     assert "tomllib" not in err  # the reason is the version, not a traceback
-    if logging_on:
-        assert [m[0] for m in r["log"]] == [4]  # one message, fmi2Fatal
-        assert line in r["log"][0][1]
-    else:  # pythonfmu 0.7.0 passes nothing to the logger without loggingOn
-        assert r["log"] == []
+    # with logging on or off: the FMU's binary (fmus/guard) passes warnings and errors on
+    # always, only debug messages wait for loggingOn
+    assert [m[0] for m in r["log"]] == [4]  # one message, fmi2Fatal
+    assert line in r["log"][0][1]
 
 
 def test_host_without_numpy_fails_instantiation_with_one_line(fmu_paths):
