@@ -12,8 +12,9 @@ slave script ``resources/<Model>_<hash>.py`` is unique in the same way.
 
 The archive is laid out as pythonfmu 0.7.0 lays it out (its runtime library
 under ``binaries/``, as ``<Model>_pythonfmu.so`` behind the guard
-``<Model>.so`` compiled from ``fmus/guard/fmi2_guard.c``, docs/fmus.md), its Python modules in ``resources/pythonfmu/``, the slave
-module name in ``resources/slavemodule.txt``), but written here, so the
+``<Model>.so`` compiled from ``fmus/guard/fmi2_guard.c``, docs/fmus.md), its
+Python modules in ``resources/pythonfmu/``, the slave module name in
+``resources/slavemodule.txt``), but written here, so the
 modelDescription comes from the slave's own ``to_xml`` (the port table) and
 the archive is reproducible: same sources, same bytes, same GUID.
 """
@@ -361,7 +362,8 @@ GLIBCXX_{glibcxx}</b> or newer (Debian 12 has both).</li>
 {win}
 </ul>
 <p>The failure messages go to the host's FMI logger at fmi2Fatal when it instantiates
-with logging on or off (the FMU's binary passes warnings and errors on always) and to the process's stderr.</p>
+with logging on or off (the FMU's binary passes warnings and errors on always) and to
+the process's stderr.</p>
 <p>Checks, in the shell the host runs in:</p>
 <pre>{html.escape(_checks(glibc, glibcxx, pre))}</pre>
 """
