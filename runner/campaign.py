@@ -448,7 +448,10 @@ def load_or_report(path: str, fmu_dir: str | None, runs: int | None = None
             # every model: the variants may name any of them
             fmu_dir = str(cached_fmus([m for m in MODELS if m in available_models()],
                                       say=_err))
-        return load_campaign(path, fmu_dir=fmu_dir, runs=runs)
+        plan = load_campaign(path, fmu_dir=fmu_dir, runs=runs)
+        for w in plan.warnings:
+            _err(f"{path}: warning: {w}")
+        return plan
     except ScenarioError as e:
         for p in e.problems:
             _err(str(p))

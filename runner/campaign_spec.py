@@ -143,6 +143,9 @@ class Pass(_Strict):
     def _one(self) -> Pass:
         if self.min is None and self.max is None:
             raise ValueError("a pass criterion needs min, max or both")
+        for name, x in (("min", self.min), ("max", self.max)):
+            if x is not None and math.isnan(x):  # every comparison with NaN is false
+                raise ValueError(f"{name} = nan is not a bound")
         if self.min is not None and self.max is not None and not self.min <= self.max:
             raise ValueError(f"min = {self.min!r} is above max = {self.max!r}")
         return self
@@ -258,6 +261,7 @@ class CampaignPlan:
     trace_signals: tuple[str, ...]
     trace_every_steps: int
     design: Any = field(default=None, repr=False)  # numpy array (runs x factors), from sampling
+    warnings: tuple[str, ...] = ()  # accepted, but worth saying (printed by the CLI)
 
     @property
     def n_runs(self) -> int:
@@ -352,6 +356,7 @@ def load_campaign(path: str | Path, fmu_dir: str | Path | None = None,
     metric_names: tuple[str, ...] = ()
     signals: tuple[str, ...] = ()
     every_steps = 1
+    warnings: tuple[str, ...] = ()
     if campaign.function is not None:
         _check_function(campaign, add)
         for name, spec in campaign.factors.items():
@@ -375,7 +380,9 @@ def load_campaign(path: str | Path, fmu_dir: str | Path | None = None,
         variants, fmu_paths = _bind_variants(campaign, base, fmu_dir, file, add)
         if variants:
             factors = _scenario_factors(campaign, variants, add)
+            _check_overlaps(campaign, factors, variants, add)
             metric_names = _metric_names(campaign, variants[0], add)
+            warnings = _check_transient(campaign, variants, metric_names, add)
             signals, every_steps = _trace_signals(campaign, variants[0], add)
             variants = [_with_outputs(v, signals) for v in variants]
     for key in campaign.metrics.pass_:
@@ -409,7 +416,7 @@ def load_campaign(path: str | Path, fmu_dir: str | Path | None = None,
                         factors=tuple(factors), variants=tuple(variants),
                         function=campaign.function, fmu_paths=fmu_paths,
                         metric_names=metric_names, trace_signals=signals,
-                        trace_every_steps=every_steps, design=design)
+                        trace_every_steps=every_steps, design=design, warnings=warnings)
 
 
 def _spec(spec: Any) -> Any:
@@ -622,6 +629,91 @@ def _scenario_factors(c: Campaign, variants: list[VariantPlan], add) -> list[Fac
             out.append(f)
             seen.add(fname)
     return out
+
+
+_SET_RE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\.([^=\s]+)\s*=")
+
+
+def _check_overlaps(c: Campaign, factors: list[Factor], variants: list[VariantPlan],
+                    add) -> None:
+    """Refuse what runs but misleads: two factors, or a factor and a variant, setting one
+    variable (one silently wins: the variants come out identical, or a factor is not
+    the one drawn), and a factor on the parameter set of a plant whose coefficients are
+    scaled (their nominal values are those of the default set)."""
+    ifaces = variants[0].interfaces
+
+    def scalars(comp: str, var: str) -> set[tuple[str, str]]:
+        iface = ifaces.get(comp)
+        return {(comp, n) for n in iface.expand(var)} if iface is not None else set()
+
+    owner: dict[tuple[str, str], str] = {}
+    for f in factors:
+        if f.name not in c.factors:
+            continue  # an uncertainty coefficient: checked against the factors already
+        for sc in {(f.component, n) for n in f.variables}:
+            if sc in owner and owner[sc] != f.name:
+                add(f"factors.{f.name}", f"{sc[0]}.{sc[1]} is also set by the factor "
+                                         f"{owner[sc]}; give each variable one factor")
+                break
+            owner[sc] = f.name
+    for key, values in c.variants.items():
+        sets = ([t for texts in values.values() for t in texts] if isinstance(values, dict)
+                else [f"{key}=0"])
+        for text in sets:
+            m = _SET_RE.match(text)
+            if not m:
+                continue
+            for sc in scalars(m.group(1), m.group(2)):
+                if sc in owner:
+                    add(f"factors.{owner[sc]}", f"{sc[0]}.{sc[1]} is also a variant "
+                                                f"(variants.{key}): the factor's draw would "
+                                                "replace the variant's value and make the "
+                                                "variants identical; keep one of them")
+                    break
+    scaled = {u.component for u in c.uncertainty}
+    for comp in sorted(scaled):
+        key = f"{comp}.parameter_set"
+        if key in c.factors:
+            add(f"factors.{key}", f"{comp}'s coefficients are scaled by [[uncertainty]], "
+                                  "whose nominal values are those of the FMU's default "
+                                  "parameter set: a factor on the set is refused")
+        in_variants = key in c.variants or any(
+            _SET_RE.match(t) and _SET_RE.match(t).group(1, 2) == (comp, "parameter_set")
+            for v in c.variants.values() if isinstance(v, dict)
+            for texts in v.values() for t in texts)
+        if in_variants:
+            add(f"variants.{key}", f"{comp}'s coefficients are scaled by [[uncertainty]], "
+                                   "whose nominal values are those of the FMU's default "
+                                   "parameter set: a variant of the set is refused")
+
+
+_AFTER_TRANSIENT = re.compile(r"^(errors|circles)\.[^.]+\.(rms|max)$")
+
+
+def _check_transient(c: Campaign, variants: list[VariantPlan], metric_names, add
+                     ) -> tuple[str, ...]:
+    """A run that ends before the metrics' transient judges nothing after it: those
+    metrics (errors and circles: rms, max) are NaN. A pass criterion on one would fail
+    every run: refused. Merely collected: a warning (the other metrics still mean
+    something)."""
+    late = [n for n in metric_names if _AFTER_TRANSIENT.match(n)]
+    warnings = []
+    for v in variants:
+        if not late or v.metrics.transient < v.stop:
+            continue
+        same = len({(u.stop, u.metrics.transient) for u in variants}) == 1
+        where = "" if same else f" (variant {v.label})"
+        why = (f"simulation.stop = {v.stop:g} s{where} is not after metrics.transient = "
+               f"{v.metrics.transient:g} s: {', '.join(late)} judge nothing (NaN)")
+        judged = [k for k in c.metrics.pass_ if k in late]
+        for k in judged:
+            add(f"metrics.pass.{k}", f"{why}; this pass criterion would fail every run: run "
+                                     "longer or shorten the transient")
+        if not judged:
+            warnings.append(why)
+        if same:
+            break  # said once for all
+    return tuple(warnings)
 
 
 def _bind_factor(key: str, name: str, spec: Any, variants: list[VariantPlan], add,

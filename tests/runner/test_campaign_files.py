@@ -28,7 +28,38 @@ def _edit(old: str, new: str, text: str = GOOD) -> str:
 SPEED = '"current.speed" = { dist = "uniform", low = 0.0, high = 0.5 }'
 
 # (case, campaign text, key path expected in the message, words expected in it)
-BAD = [
+MISLEADING = [
+    ("a factor and a variant on one variable",
+     _edit('"controller.fmu" = ["RbfSmcController", "PidController"]',
+           '"current.speed" = [0.1, 0.2]'),
+     "factors.current.speed", "also a variant (variants.current.speed)"),
+    ("a factor and a variant group on one variable",
+     _edit('"controller.fmu" = ["RbfSmcController", "PidController"]',
+           '[variants.flow]\nslow = ["current.speed=0.1"]\nfast = ["current.speed=0.3"]'),
+     "factors.current.speed", "also a variant (variants.flow)"),
+    ("a vector factor and one of its elements",
+     _edit(SPEED, SPEED + '\n"plant.eta0" = { dist = "uniform", low = 0.0, high = 1.0 }\n'
+                          '"plant.eta0[3]" = { dist = "uniform", low = 0.0, high = 5.0 }'),
+     "factors.plant.eta0[3]", "also set by the factor plant.eta0"),
+    ("pass min = nan", _edit('{ max = 5.0 }', '{ min = nan }'),
+     "metrics.pass.errors.depth.rms_all", "min = nan is not a bound"),
+    ("pass max = nan", _edit('{ max = 5.0 }', '{ max = nan }'),
+     "metrics.pass.errors.depth.rms_all", "max = nan is not a bound"),
+    ("a factor on the parameter set of a scaled plant",
+     _edit(SPEED, SPEED + '\n"plant.parameter_set" = [1, 2]'),
+     "factors.plant.parameter_set", "a factor on the set is refused"),
+    ("a variant of the parameter set of a scaled plant",
+     _edit('"controller.fmu" = ["RbfSmcController", "PidController"]',
+           '"plant.parameter_set" = ["prestero2001", "prestero2001_printed"]'),
+     "variants.plant.parameter_set", "a variant of the set is refused"),
+    ("stop before the transient under a pass criterion",
+     _edit('collect = ["errors.depth.rms_all", ', 'collect = ["errors.depth.rms", ',
+           _edit('{ "errors.depth.rms_all" = { max = 5.0 } }',
+                 '{ "errors.depth.rms" = { max = 5.0 } }')),
+     "metrics.pass.errors.depth.rms", "is not after metrics.transient = 130 s"),
+]
+
+BAD = [*MISLEADING,
     ("unknown key", _edit("seed = 11", "seed = 11\nrns = 5"), "rns", "unknown key"),
     ("runs zero", _edit("runs = 6", "runs = 0"), "runs", "greater than or equal to 1"),
     ("runs negative", _edit("runs = 6", "runs = -3"), "runs", "greater than or equal to 1"),
@@ -207,3 +238,13 @@ def test_shipped_campaigns_validate(fmu_dir, capsys):
     for f in files:
         assert main(["validate", str(f), "--fmu-dir", str(fmu_dir)]) == 0, \
             capsys.readouterr().err
+
+
+def test_stop_before_the_transient_without_a_criterion_is_a_warning(tmp_path, fmu_dir, capsys):
+    text = _edit('collect = ["errors.depth.rms_all", ',
+                 'collect = ["errors.depth.rms", "errors.depth.rms_all", ')
+    path = write_campaign(tmp_path, text)
+    assert main(["validate", str(path), "--fmu-dir", str(fmu_dir)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: simulation.stop = 4 s is not after metrics.transient = 130 s" in err
+    assert "errors.depth.rms judge nothing" in err
