@@ -157,6 +157,28 @@ def _make_plugin(key: str, plan: CampaignPlan, fmu_bytes: dict[str, bytes]):
     return FmuPlugin()
 
 
+def check_scheduler(address: str | None, security) -> None:
+    """StoreError for a scheduler address that cannot work, before --out is claimed."""
+    if address is None or address == "local":
+        return
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        proto, loc = parse_address(address, strict=True)
+        parse_host_port(loc)
+    except ValueError as e:
+        raise StoreError(f"--scheduler {address!r}: {e}; expected an address such as "
+                         "tcp://host:8786 or tls://host:8786, or 'local'") from None
+    if proto == "tls" and security is None:
+        import dask
+
+        if not dask.config.get("distributed.comm.tls.client.cert", None) and \
+                not dask.config.get("distributed.comm.tls.ca-file", None):
+            raise StoreError(f"--scheduler {address}: a tls:// scheduler needs --tls-ca, "
+                             "--tls-cert and --tls-key (or distributed.comm.tls.* in a Dask "
+                             "config file)")
+
+
 def dask_security(tls_ca: str | None, tls_cert: str | None, tls_key: str | None):
     """A distributed Security from certificate files, or None (Dask's config decides)."""
     if not (tls_ca or tls_cert or tls_key):
@@ -490,6 +512,7 @@ def cli_campaign(args) -> int:
         return EXIT_USER_ERROR
     try:
         security = dask_security(args.tls_ca, args.tls_cert, args.tls_key)
+        check_scheduler(args.scheduler, security)
         meta = run_campaign(plan, args.out, workers=args.workers, scheduler=args.scheduler,
                             security=security, resume=args.resume, force=args.force,
                             save_runs=args.save_runs, report=not args.no_report,
@@ -498,7 +521,10 @@ def cli_campaign(args) -> int:
         _err(str(e))
         return EXIT_USER_ERROR
     except OSError as e:  # a scheduler that is not there, a full disk
-        _err(f"campaign {plan.name}: {e}")
+        _err(f"campaign {plan.name}: {e.strerror or e}")
+        if (Path(args.out) / "campaign.json").exists():
+            _err(f"what is in the journal is kept; once the cause is fixed, continue with "
+                 f"`remus-cosim campaign {args.campaign} --out {args.out} --resume`")
         return 1
     print(f"{plan.name}: {meta['status']}: {meta['done']}/{meta['pairs']} runs "
           f"({plan.n_runs} samples x {len(plan.labels)} variants) in "

@@ -123,7 +123,7 @@ class Seed(_Strict):
 
 Distribution = Annotated[Uniform | Normal | TruncNormal | LogNormal | Choice | Seed,
                          Field(discriminator="dist")]
-FactorSpec = Distribution | list[float | int | bool]
+FactorSpec = Distribution | Annotated[list[float | int | bool], Field(min_length=1)]
 
 
 class Uncertainty(_Strict):

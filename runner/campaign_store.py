@@ -37,11 +37,16 @@ class StoreError(RuntimeError):
 
 def _atomic_write(path: Path, data: bytes) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:  # a full disk: no half-written temporary left, the file named
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OSError(e.errno, f"cannot write {path}: {e.strerror}") from None
 
 
 class CampaignStore:
@@ -66,6 +71,9 @@ class CampaignStore:
         out = self.out
         if out.exists() and not out.is_dir():
             raise StoreError(f"{out}: exists and is not a folder")
+        if resume and not out.exists():  # never made here: there is nothing to continue
+            raise StoreError(f"{out}: --resume, but the folder does not exist: nothing to "
+                             "resume")
         try:
             out.mkdir(parents=True, exist_ok=True)
             probe = out / ".write-test"
@@ -78,13 +86,20 @@ class CampaignStore:
         if resume:
             if not meta_path.exists():
                 raise StoreError(f"{out}: --resume, but no campaign.json: nothing to resume")
-            meta = json.loads(meta_path.read_text())
+            try:
+                meta = json.loads(meta_path.read_text())
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+                raise StoreError(f"{meta_path}: cannot be read as a campaign's metadata ({e}); "
+                                 "it is damaged: start again in another --out") from None
+            if not isinstance(meta, dict):
+                raise StoreError(f"{meta_path}: not a campaign's metadata")
             if meta.get("fingerprint") != self.fingerprint:
                 raise StoreError(
                     f"{out}: holds campaign {meta.get('name')!r} with fingerprint "
                     f"{meta.get('fingerprint')}, not this one ({self.fingerprint}): the file, "
                     "its base scenario or the FMUs changed; resume needs the same campaign")
             self._repair_journal()
+            self._check_journal()
             return
         existing = [p for p in out.iterdir() if p.name != LOCK]
         if existing and not force:
@@ -120,6 +135,30 @@ class CampaignStore:
             with open(path, "r+b") as f:
                 f.truncate(end)
 
+    def _check_journal(self) -> None:
+        """Every complete line a row of this campaign; else refuse to resume (a damaged
+        journal would drop or double runs silently)."""
+        path = self.out / JOURNAL
+        if not path.exists():
+            return
+        n_runs, n_variants = self.plan.n_runs, len(self.plan.labels)
+        with open(path, "rb") as f:
+            for i, raw in enumerate(f, 1):
+                try:
+                    row = json.loads(raw)
+                    ok = (isinstance(row, dict) and type(row.get("run")) is int
+                          and type(row.get("variant")) is int)
+                except (UnicodeDecodeError, json.JSONDecodeError):
+                    ok, row = False, None
+                if not ok:
+                    raise StoreError(f"{path}: line {i} is not a journal row; the journal is "
+                                     "damaged: start again in another --out (or --force)")
+                if not (0 <= row["run"] < n_runs and 0 <= row["variant"] < n_variants):
+                    raise StoreError(f"{path}: line {i}: run {row['run']}, variant "
+                                     f"{row['variant']} is not one of this campaign's "
+                                     f"{n_runs} runs x {n_variants} variants; the journal is "
+                                     "not this campaign's")
+
     # ------------------------------------------------------------------ journal
     def done(self) -> set[tuple[int, int]]:
         """The (run, variant) pairs already in the journal."""
@@ -137,9 +176,13 @@ class CampaignStore:
 
     def append(self, row: dict) -> None:
         row = {k: v for k, v in row.items() if k != "result"}
-        self._journal.write(json.dumps(row, separators=(",", ":")) + "\n")
-        self._journal.flush()
-        os.fsync(self._journal.fileno())
+        try:
+            self._journal.write(json.dumps(row, separators=(",", ":")) + "\n")
+            self._journal.flush()
+            os.fsync(self._journal.fileno())
+        except OSError as e:  # a full disk: say which file
+            raise OSError(e.errno, f"cannot write {self.out / JOURNAL}: {e.strerror}") \
+                from None
 
     def save_result(self, row: dict) -> None:
         """``runs/<run>_<variant>/results.csv`` for --save-runs."""

@@ -183,8 +183,13 @@ def describe_run(path: Path) -> str:
     meta = read_run_json(path)
     if meta is None:
         return "results without a readable run.json"
+    t_end = meta.get("t_end")
+    # a run killed before its end has no t_end yet (run.json still says 'running')
+    reached = (f"t = {t_end!r} s" if isinstance(t_end, int | float) else
+               "killed or still running, no end time" if meta.get("status") == "running"
+               else "no end time")
     return (f"scenario {meta.get('scenario_name')!r}, status {meta.get('status')!r}, "
-            f"t = {meta.get('t_end')!r} s")
+            f"{reached}")
 
 
 def unfinished_message(path: str | Path) -> str | None:

@@ -730,10 +730,15 @@ def _schema_problems(e: ValidationError, file: str, root: type[BaseModel] | None
     """Pydantic's errors as Problem lines (``root``: the file's model; default Scenario)."""
     problems = []
     for err in e.errors(include_url=False):
-        loc = tuple(err["loc"])
-        path = _fmt_path(loc)
-        typ = err["type"]
         value = err.get("input")
+        loc = _user_loc(tuple(err["loc"]), value)
+        if loc is None:
+            continue  # the error of a union's other branch: not what the file meant
+        typ = err["type"]
+        scalar_union = len(loc) > 1 and loc[-1] in _TYPE_TAGS and isinstance(loc[-2], int)
+        if scalar_union:  # one error per type the item could have been: say it once
+            loc = loc[:-1]
+        path = _fmt_path(loc)
         if typ == "extra_forbidden":
             allowed = _allowed_keys(loc[:-1], root or Scenario)
             msg = f"unknown key {loc[-1]!r}"
@@ -742,6 +747,11 @@ def _schema_problems(e: ValidationError, file: str, root: type[BaseModel] | None
                 msg += f" (did you mean {close[0]!r}?)"
             if allowed:
                 msg += f"; allowed keys here: {', '.join(allowed)}"
+        elif scalar_union:
+            msg = f"{value!r} is not a number (or true / false)"
+        elif typ == "union_tag_not_found":
+            msg = (f"a distribution table needs dist = \"uniform\", \"normal\", \"truncnormal\", "
+                   f"\"lognormal\", \"choice\" or \"seed\" (got {value!r})")
         elif typ == "missing":
             msg = "required key is missing"
         elif typ == "literal_error":
@@ -750,8 +760,41 @@ def _schema_problems(e: ValidationError, file: str, root: type[BaseModel] | None
             msg = err["msg"].removeprefix("Value error, ")
         else:
             msg = f"{err['msg']} (got {value!r})"
-        problems.append(Problem(file, path, msg))
+        problem = Problem(file, path, msg)
+        if problem not in problems:
+            problems.append(problem)
     return problems
+
+
+# pydantic names of union branches and validators: tagged-union[...], list[...], ...
+_PYDANTIC_LABEL = re.compile(r"^[a-z-]+\[.*\]$")
+_TYPE_TAGS = {"float", "int", "bool", "str"}
+
+
+def _user_loc(loc: tuple, value: Any) -> tuple | None:
+    """``loc`` without pydantic's names of union branches and validators (the key path
+    as the file spells it); None if the error is that of a branch the value is not
+    of (a table checked as a list, a list as a table)."""
+    out: list = []
+    skip_next: set[str] | None = None
+    for part in loc:
+        if skip_next is not None:
+            drop = part in skip_next if skip_next else True
+            skip_next = None
+            if drop:
+                continue
+        if isinstance(part, str) and _PYDANTIC_LABEL.match(part):
+            if part.startswith("list[") and isinstance(value, dict):
+                return None
+            if part.startswith("tagged-union[") and not isinstance(value, dict):
+                return None
+            if part.startswith("tagged-union["):
+                skip_next = set()  # the tag itself (the dist name) follows
+            elif part.startswith("union["):
+                skip_next = _TYPE_TAGS
+            continue
+        out.append(part)
+    return tuple(out)
 
 
 def _allowed_keys(loc: tuple, root: type[BaseModel]) -> list[str]:

@@ -247,3 +247,23 @@ def test_losing_the_scheduler_stops_the_campaign_with_what_is_done(fmu_dir, tmp_
     meta = json.loads((out / "campaign.json").read_text())
     assert meta["status"] == "interrupted" and 2 <= meta["done"] < 80
     assert pq.read_table(out / "runs.parquet").num_rows == meta["done"]
+
+
+@pytest.mark.parametrize("address, words", [
+    ("garbage", "expected an address such as tcp://host:8786"),
+    ("tcp://", "missing port number"),
+    ("tcp://127.0.0.1:notaport", "expected an address such as"),
+    ("tls://127.0.0.1:1", "a tls:// scheduler needs --tls-ca, --tls-cert and --tls-key"),
+])
+def test_a_scheduler_address_that_cannot_work_is_refused_before_out_is_claimed(
+        fmu_dir, tmp_path, capsys, address, words, monkeypatch):
+    from remus_cosim.runner.cli import main
+
+    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TLS__CA_FILE", "")
+    path = write_campaign(tmp_path)
+    out = tmp_path / "o"
+    status = main(["campaign", str(path), "--out", str(out), "--fmu-dir", str(fmu_dir),
+                   "--scheduler", address, "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2 and "Traceback" not in err and words in err, err
+    assert not out.exists()

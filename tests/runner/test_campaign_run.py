@@ -257,6 +257,7 @@ def test_output_folder_policy(fmu_dir, reference, tmp_path, capsys):
     assert "resume needs the same campaign" in capsys.readouterr().err
     assert main([*args, "--out", str(tmp_path / "nothing"), "--resume"]) == 2
     assert "nothing to resume" in capsys.readouterr().err
+    assert not (tmp_path / "nothing").exists()  # refused, and not made
     afile = tmp_path / "a_file"
     afile.write_text("")
     assert main([*args, "--out", str(afile)]) == 2
@@ -297,3 +298,48 @@ def test_campaign_bench_prints_its_ratios(fmu_dir, capsys):
     assert figs["throughput"][1]["runs"] == figs["throughput"][2]["runs"] == 2
     assert figs["overhead"]["loop_s"] > 0 and figs["overhead"]["rest_s"] > 0
     assert len(figs["memory"]["rss_mb"]) == 3
+
+
+def test_resume_refuses_a_damaged_journal(fmu_dir, reference, tmp_path, capsys):
+    import shutil
+
+    path = write_campaign(tmp_path)
+    args = ["campaign", str(path), "--fmu-dir", str(fmu_dir), "--quiet", "--no-report",
+            "--workers", "2", "--resume"]
+    lines = (reference / "journal.jsonl").read_text().splitlines(keepends=True)
+    for case, edit, words in (
+            ("a corrupt middle line", lambda ls: ls[:3] + ['{"run": 1, "vari\n'] + ls[4:],
+             "line 4 is not a journal row"),
+            ("an unknown run index", lambda ls: ls[:5] + [ls[5].replace('"run":', '"run":9', 1)]
+             + ls[6:], "line 6: run 9"),
+            ("not JSON at all", lambda ls: ["garbage\n"] + ls, "line 1 is not a journal row")):
+        out = tmp_path / case.replace(" ", "_")
+        shutil.copytree(reference, out)
+        (out / "journal.jsonl").write_text("".join(edit(lines)))
+        before = (out / "journal.jsonl").read_bytes()
+        assert main([*args, "--out", str(out)]) == 2, case
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, (case, err)
+        assert (out / "journal.jsonl").read_bytes() == before  # nothing run, nothing added
+
+
+def test_a_full_disk_names_the_file_and_leaves_no_temporary(fmu_dir, tmp_path, monkeypatch):
+    import errno
+
+    from remus_cosim.runner.campaign_store import JOURNAL, CampaignStore
+
+    plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
+    store = CampaignStore(tmp_path / "out", plan)
+    try:
+        def full(*_a):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        monkeypatch.setattr(store._journal, "write", full)
+        with pytest.raises(OSError, match=f"cannot write {tmp_path / 'out' / JOURNAL}"):
+            store.append({"run": 0, "variant": 0, "status": "completed"})
+        monkeypatch.setattr(os, "fsync", full)
+        with pytest.raises(OSError, match="cannot write .*campaign.json: No space left"):
+            store.write_meta("running")
+        assert not list((tmp_path / "out").glob(".*.tmp"))
+    finally:
+        store.close()

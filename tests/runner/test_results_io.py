@@ -166,3 +166,12 @@ def test_every_stop_signal_is_handled_alike(sig):
     label = "Ctrl-C" if name == "SIGINT" else name
     assert m.stops == [("interrupted", label)] * 2  # "interrupted" is the status: said once
     assert signal.getsignal(sig) is not g._handler  # restored
+
+
+def test_a_killed_run_is_described_without_none(tmp_path):
+    from remus_cosim.runner.results_io import describe_run
+
+    (tmp_path / "run.json").write_text(json.dumps({"scenario_name": "x", "status": "running",
+                                                   "t_end": None}))
+    text = describe_run(tmp_path)
+    assert "None" not in text and "killed or still running" in text
