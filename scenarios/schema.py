@@ -505,10 +505,11 @@ def _fmt_path(loc: tuple) -> str:
     return out
 
 
-# A scenario or campaign file is a few kB written by hand; anything far bigger, or
-# not a regular file (a device, a FIFO, a socket), is refused before it is read:
-# /dev/zero would be read until memory runs out, a FIFO would block for ever.
-MAX_FILE_BYTES = 1_000_000
+# A scenario or campaign file is a few kB written by hand (a generated sweep of
+# 100 000 values is about 1 MB); anything far bigger, or not a regular file (a
+# device, a FIFO, a socket), is refused before it is read: /dev/zero would be
+# read until memory runs out, a FIFO would block for ever.
+MAX_FILE_BYTES = 16_000_000
 # tables and arrays inside one another; deeper is refused before anything walks it
 # (tomllib, the merge of extends and the schema all recurse)
 MAX_NESTING = 32
@@ -777,16 +778,18 @@ def _user_loc(loc: tuple, value: Any) -> tuple | None:
     of (a table checked as a list, a list as a table)."""
     out: list = []
     skip_next: set[str] | None = None
-    for part in loc:
+    for i, part in enumerate(loc):
         if skip_next is not None:
             drop = part in skip_next if skip_next else True
             skip_next = None
             if drop:
                 continue
         if isinstance(part, str) and _PYDANTIC_LABEL.match(part):
-            if part.startswith("list[") and isinstance(value, dict):
+            # the value given for the whole union: is this the branch it meant?
+            whole = len(loc) - i <= (2 if part.startswith("tagged-union[") else 1)
+            if whole and part.startswith("list[") and isinstance(value, dict):
                 return None
-            if part.startswith("tagged-union[") and not isinstance(value, dict):
+            if whole and part.startswith("tagged-union[") and not isinstance(value, dict):
                 return None
             if part.startswith("tagged-union["):
                 skip_next = set()  # the tag itself (the dist name) follows
