@@ -15,6 +15,10 @@ ROOT = Path(__file__).resolve().parents[1]
 # FMUs built on demand by `remus-cosim run` without --fmu-dir go to a throw-away
 # cache, never to the user's ~/.cache (fmus.build.fmu_cache_root)
 os.environ.setdefault("REMUS_COSIM_FMU_CACHE", tempfile.mkdtemp(prefix="remus_fmu_cache_"))
+# and the extracted FMUs (runner.master.FmuSet) to this run's own folder: the user's
+# ~/.cache/remus-cosim/fmus is shared by every run on the machine, and one run's
+# pruning of old extractions removed folders another run was loading FMUs from
+os.environ.setdefault("REMUS_COSIM_CACHE", tempfile.mkdtemp(prefix="remus_unzip_cache_"))
 
 
 @pytest.fixture
