@@ -11,8 +11,10 @@ imports ``remus_cosim.plant.`` etc. of the copied files are rewritten to
 slave script ``resources/<Model>_<hash>.py`` is unique in the same way.
 
 The archive is laid out as pythonfmu 0.7.0 lays it out (its runtime library
-under ``binaries/``, its Python modules in ``resources/pythonfmu/``, the slave
-module name in ``resources/slavemodule.txt``), but written here, so the
+under ``binaries/``, as ``<Model>_pythonfmu.so`` behind the guard
+``<Model>.so`` compiled from ``fmus/guard/fmi2_guard.c``, docs/fmus.md), its
+Python modules in ``resources/pythonfmu/``, the slave module name in
+``resources/slavemodule.txt``), but written here, so the
 modelDescription comes from the slave's own ``to_xml`` (the port table) and
 the archive is reproducible: same sources, same bytes, same GUID.
 """
@@ -23,8 +25,10 @@ import ast
 import hashlib
 import html
 import importlib
+import importlib.util
 import re
 import struct
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -179,8 +183,43 @@ def patch_exit_use_after_free(elf: bytes) -> bytes:
     return bytes(out)
 
 
+GUARD_SOURCE = Path(__file__).resolve().parent / "guard" / "fmi2_guard.c"
+# fixed flags, no debug information (which would carry the build folder): the same
+# compiler gives the same bytes
+GUARD_FLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall")
+
+
+def compile_guard(model: str, guid: str, slave_module: str) -> bytes:
+    """The FMU's Linux binary: fmus/guard/fmi2_guard.c compiled for this model."""
+    for name, value in (("model", model), ("guid", guid), ("slave module", slave_module)):
+        if not re.fullmatch(r"[A-Za-z0-9_{}-]+", value or ""):
+            raise BuildError(f"{model}: the {name} {value!r} cannot be compiled into the guard")
+    cc = os.environ.get("CC")
+    # without CC: the ziglang package's compiler (a dependency, so no system compiler is
+    # needed), else the system's cc
+    if cc is None and importlib.util.find_spec("ziglang") is not None:
+        compiler = [sys.executable, "-m", "ziglang", "cc", "-target", "x86_64-linux-gnu.2.17"]
+    else:
+        compiler = [cc or "cc"]
+    cc = " ".join(compiler[-4:]) if len(compiler) > 1 else compiler[0]
+    with tempfile.TemporaryDirectory(prefix="remus_guard_") as tmp:
+        out = Path(tmp) / "guard.so"
+        cmd = [*compiler, *GUARD_FLAGS, f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
+               f'-DSLAVE_MODULE="{slave_module}"', "-o", str(out), str(GUARD_SOURCE), "-ldl"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise BuildError(f"{model}: the FMU's binary needs a C compiler ({cc!r}, set CC "
+                             f"to choose another): {exc}") from None
+        if proc.returncode != 0:
+            raise BuildError(f"{model}: compiling {GUARD_SOURCE.name} with {cc} failed:\n"
+                             + proc.stderr[-2000:])
+        return out.read_bytes()
+
+
 def source_hash(spec: ModelSpec, files: dict[str, bytes], patched: bool = True) -> str:
     runtime = f"pythonfmu {pythonfmu.__version__}" + (f" + {EXIT_PATCH}" if patched else "")
+    runtime += " + guard " + hashlib.sha256(GUARD_SOURCE.read_bytes()).hexdigest()
     h = hashlib.sha256(f"{spec.name}\0{runtime}\0".encode())
     for rel in sorted(files):
         h.update(rel.encode() + b"\0" + hashlib.sha256(files[rel]).digest())
@@ -329,7 +368,8 @@ GLIBCXX_{glibcxx}</b> or newer (Debian 12 has both).</li>
 {win}
 </ul>
 <p>The failure messages go to the host's FMI logger at fmi2Fatal when it instantiates
-with logging on (pythonfmu passes no message otherwise) and to the process's stderr.</p>
+with logging on or off (the FMU's binary passes warnings and errors on always) and to
+the process's stderr.</p>
 <p>Checks, in the shell the host runs in:</p>
 <pre>{html.escape(_checks(glibc, glibcxx, pre))}</pre>
 """
@@ -449,6 +489,7 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT,
         files[f"{res}/pythonfmu/{f.name}"] = f.read_bytes()
     bins = PYTHONFMU_DIR / "resources" / "binaries"
     needs: dict[str, str] = {}
+    runtimes: dict[str, bytes] = {}  # platform -> pythonfmu's Linux runtime
     for f in sorted(bins.rglob("*")):
         if f.suffix == ".so" or (f.suffix == ".dll" and win64):
             data = f.read_bytes()
@@ -456,7 +497,9 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT,
                 needs = elf_version_needs(data)
                 if patch_runtime:
                     data = patch_exit_use_after_free(data)
-            files[f"binaries/{f.parent.name}/{spec.name}{f.suffix}"] = data
+                runtimes[f.parent.name] = data
+            else:
+                files[f"binaries/{f.parent.name}/{spec.name}{f.suffix}"] = data
 
     with tempfile.TemporaryDirectory(prefix="remus_build_") as tmp:
         staged = Path(tmp)
@@ -474,6 +517,12 @@ def build_fmu(model: str, out_dir: Path | str, src_root: Path | str = ROOT,
     files["documentation/index.html"] = documentation_html(cls, needs, win64).encode()
     files["modelDescription.xml"] = parseString(tostring(xml, "utf-8")).toprettyxml(
         indent="  ", encoding="UTF-8")
+    # Linux: the guard (fmus/guard/fmi2_guard.c) is what the host loads; it checks the
+    # host's arguments and forwards to pythonfmu's runtime shipped next to it
+    for platform, data in runtimes.items():
+        files[f"binaries/{platform}/{spec.name}_pythonfmu.so"] = data
+        files[f"binaries/{platform}/{spec.name}.so"] = compile_guard(
+            spec.name, xml.get("guid"), slave_module)
 
     target = out_dir / f"{spec.name}.fmu"
     tmp_target = target.with_suffix(".fmu.part")

@@ -167,6 +167,28 @@ def _make_plugin(key: str, plan: CampaignPlan, fmu_bytes: dict[str, bytes]):
     return FmuPlugin()
 
 
+def check_scheduler(address: str | None, security) -> None:
+    """StoreError for a scheduler address that cannot work, before --out is claimed."""
+    if address is None or address == "local":
+        return
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        proto, loc = parse_address(address, strict=True)
+        parse_host_port(loc)
+    except ValueError as e:
+        raise StoreError(f"--scheduler {address!r}: {e}; expected an address such as "
+                         "tcp://host:8786 or tls://host:8786, or 'local'") from None
+    if proto == "tls" and security is None:
+        import dask
+
+        if not dask.config.get("distributed.comm.tls.client.cert", None) and \
+                not dask.config.get("distributed.comm.tls.ca-file", None):
+            raise StoreError(f"--scheduler {address}: a tls:// scheduler needs --tls-ca, "
+                             "--tls-cert and --tls-key (or distributed.comm.tls.* in a Dask "
+                             "config file)")
+
+
 def dask_security(tls_ca: str | None, tls_cert: str | None, tls_key: str | None):
     """A distributed Security from certificate files, or None (Dask's config decides)."""
     if not (tls_ca or tls_cert or tls_key):
@@ -183,6 +205,10 @@ def dask_security(tls_ca: str | None, tls_cert: str | None, tls_key: str | None)
 
     return Security(tls_ca_file=tls_ca, tls_client_cert=tls_cert, tls_client_key=tls_key,
                     require_encryption=True)
+
+
+class SchedulerLost(RuntimeError):
+    """The Dask scheduler went away mid-campaign: nothing more can be run there."""
 
 
 class DaskPool:
@@ -205,6 +231,7 @@ class DaskPool:
         fmu_bytes = {name: Path(p).read_bytes() for name, p in plan.fmu_paths.items()}
         self._client.register_plugin(_make_plugin(key, plan, fmu_bytes))
         self.key = key
+        self.address = address
         n = len(self._client.scheduler_info(n_workers=-1).get("workers", {}))
         self.workers = max(1, n)
 
@@ -214,26 +241,47 @@ class DaskPool:
         return self._client.submit(run_pairs, self.key, pairs, keep_result, pure=False)
 
     def wait_any(self, futures, timeout):
+        from concurrent.futures import CancelledError
+
         from distributed import wait
 
         try:
             done, _ = wait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED")
         except TimeoutError:
             return set()
+        except (CancelledError, OSError) as e:  # the client cancels all when it loses it
+            raise self._lost(e) from None
         return set(done)
 
-    @staticmethod
-    def result(future):
-        return future.result()
+    def result(self, future):
+        from concurrent.futures import CancelledError
+
+        try:
+            return future.result()
+        except (CancelledError, OSError) as e:  # nothing here cancels a single task
+            raise self._lost(e) from None
+
+    def _lost(self, e: BaseException) -> SchedulerLost:
+        import logging
+
+        # the client's own reconnection attempts would log tracebacks of the same loss
+        for name in ("distributed", "distributed.client", "distributed.core",
+                     "distributed.comm"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+        where = "the local Dask cluster" if self.address == "local" else \
+            f"the Dask scheduler {self.address}"
+        return SchedulerLost(f"{where} is gone ({type(e).__name__}); the runs in flight are "
+                             "not done")
 
     def revive(self) -> None:
         """Dask reschedules the tasks of a lost worker itself."""
 
     def close(self, cancel: bool = False) -> None:
+        if self._client.status == "running":
+            with contextlib.suppress(Exception):
+                self._client.unregister_worker_plugin(f"remus-cosim-{self.key}")
         with contextlib.suppress(Exception):
-            self._client.unregister_worker_plugin(f"remus-cosim-{self.key}")
-        with contextlib.suppress(Exception):
-            self._client.close()
+            self._client.close(timeout=10)
         if self._cluster is not None:
             with contextlib.suppress(Exception):
                 self._cluster.close()
@@ -385,13 +433,26 @@ def _drive(executor, todo, store: CampaignStore, bar: Progress, stop: _Stop,
             return "interrupted"
         if not in_flight:
             return "completed"
-        for fut in executor.wait_any(list(in_flight), timeout=0.5):
+        try:
+            ready = executor.wait_any(list(in_flight), timeout=0.5)
+        except SchedulerLost as e:
+            print(f"campaign: {e}", file=bar.stream, flush=True)
+            return "interrupted"
+        for fut in ready:
             pairs = in_flight.pop(fut)
             ran_alone = fut is alone
             if ran_alone:
                 alone = None
             try:
                 rows = executor.result(fut)
+            except SchedulerLost as e:
+                print(f"campaign: {e}", file=bar.stream, flush=True)
+                return "interrupted"
+            except KeyboardInterrupt:  # a worker's run was stopped by a signal: not done
+                if stop.requested:
+                    return "interrupted"
+                in_flight[executor.submit(pairs, save_runs)] = pairs
+                continue
             except Exception as e:  # a worker died (segfault, OOM, killed)
                 rows = []
                 executor.revive()  # before anything is handed to it again
@@ -433,7 +494,10 @@ def load_or_report(path: str, fmu_dir: str | None, runs: int | None = None,
             # every model: the variants may name any of them
             fmu_dir = str(cached_fmus([m for m in MODELS if m in available_models()],
                                       say=_err, kind=kind))
-        return load_campaign(path, fmu_dir=fmu_dir, runs=runs)
+        plan = load_campaign(path, fmu_dir=fmu_dir, runs=runs)
+        for w in plan.warnings:
+            _err(f"{path}: warning: {w}")
+        return plan
     except ScenarioError as e:
         for p in e.problems:
             _err(str(p))
@@ -459,8 +523,20 @@ def cli_campaign(args) -> int:
     plan = load_or_report(str(path), args.fmu_dir, args.runs, getattr(args, "fmu_kind", None))
     if plan is None:
         return EXIT_USER_ERROR
+    from .campaign_spec import function_refusal, import_function
+
+    why = function_refusal(plan.function, getattr(args, "allow_function", None))
+    if why is None and plan.function is not None:
+        try:
+            import_function(plan.function)
+        except ValueError as e:
+            why = str(e)
+    if why is not None:
+        _err(f"{path}: {why}")
+        return EXIT_USER_ERROR
     try:
         security = dask_security(args.tls_ca, args.tls_cert, args.tls_key)
+        check_scheduler(args.scheduler, security)
         meta = run_campaign(plan, args.out, workers=args.workers, scheduler=args.scheduler,
                             security=security, resume=args.resume, force=args.force,
                             save_runs=args.save_runs, report=not args.no_report,
@@ -469,7 +545,10 @@ def cli_campaign(args) -> int:
         _err(str(e))
         return EXIT_USER_ERROR
     except OSError as e:  # a scheduler that is not there, a full disk
-        _err(f"campaign {plan.name}: {e}")
+        _err(f"campaign {plan.name}: {e.strerror or e}")
+        if (Path(args.out) / "campaign.json").exists():
+            _err(f"what is in the journal is kept; once the cause is fixed, continue with "
+                 f"`remus-cosim campaign {args.campaign} --out {args.out} --resume`")
         return 1
     print(f"{plan.name}: {meta['status']}: {meta['done']}/{meta['pairs']} runs "
           f"({plan.n_runs} samples x {len(plan.labels)} variants) in "
@@ -504,6 +583,12 @@ def cli_validate_campaign(args) -> int:
     if plan is None:
         return EXIT_USER_ERROR
     n = len(plan.labels)
+    from .campaign_spec import function_refusal
+
+    if function_refusal(plan.function, None):
+        _err(f"{args.scenario}: note: function = {plan.function!r} was not imported (validate "
+             "never runs a file's code); `campaign` runs it only with --allow-function "
+             f"{plan.function}")
     print(f"{args.scenario}: OK: campaign of {plan.n_runs} samples x {n} "
           f"variant{'' if n == 1 else 's'} ({', '.join(plan.labels)}), {len(plan.factors)} "
           "factors, sampler "

@@ -1,5 +1,9 @@
 """FMI error paths that other hosts take: each one answered, logged, and the process carries on.
 
+A set the FMU does not take and a step it does not make answer fmi2Error (the
+FMU's binary, fmus/guard, sees the refusal logged at fmi2Error); the other
+refusals answer fmi2OK with the message at fmi2Error (docs/fmus.md).
+
 pythonfmu 0.7.0 turns a Python exception into fmi2Fatal and releases the
 slave's objects twice (docs/fmus.md); before the fix, the random sequences
 below crashed the process (segfault in the garbage collector) within the
@@ -27,6 +31,13 @@ def _errors(inst: Instance) -> list[str]:
     return [m for s, _, m in inst.messages if s == ERROR]
 
 
+def _set(inst: Instance, typ: str, vr: int, value) -> int:
+    """fmi2Set<typ> of one value, through the C function: the status as a number."""
+    ctype = ctypes.c_double if typ == "Real" else ctypes.c_int
+    return inst.slave._functions[f"fmi2Set{typ}"](
+        inst.slave.component, (ctypes.c_uint * 1)(vr), 1, (ctype * 1)(value))
+
+
 def _vr(inst: Instance, name: str) -> int:
     return inst.vars[name].valueReference
 
@@ -39,7 +50,7 @@ def plant(make):
 def test_unknown_value_reference_is_logged_and_ignored(plant):
     n = len(plant.md.modelVariables)
     assert plant.slave.getReal([n + 3]) == [pytest.approx(float("nan"), nan_ok=True)]
-    plant.slave.setReal([n + 3], [1.0])
+    assert _set(plant, "Real", n + 3, 1.0) == ERROR  # a value it did not take
     errs = _errors(plant)
     assert len(errs) == 2
     assert f"fmi2GetReal: unknown value reference {n + 3} (RemusPlant has 0..{n - 1})" in errs[0]
@@ -51,8 +62,8 @@ def test_unknown_value_reference_is_logged_and_ignored(plant):
 def test_wrong_type_and_output_as_input(plant):
     vr = _vr(plant, "eta[1]")
     before = plant.get("eta")
-    plant.slave.setInteger([vr], [3])
-    plant.slave.setReal([vr], [5.0])
+    assert _set(plant, "Integer", vr, 3) == ERROR
+    assert _set(plant, "Real", vr, 5.0) == ERROR
     assert plant.slave.getString([vr]) == [b""]
     errs = _errors(plant)
     assert "fmi2SetInteger: eta[1] (value reference" in errs[0] and "of type Real" in errs[0]
@@ -64,7 +75,7 @@ def test_wrong_type_and_output_as_input(plant):
 def test_set_after_terminate_is_refused(plant):
     vr = _vr(plant, "rudder")
     plant.slave.terminate()
-    plant.slave.setReal([vr], [0.1])
+    assert _set(plant, "Real", vr, 0.1) == ERROR
     f = plant.slave._functions
     assert f["fmi2DoStep"](plant.slave.component, 0.0, 0.01, 1) == 2  # fmi2Discard
     plant.freed = True
@@ -138,3 +149,49 @@ def test_random_call_sequences_never_crash(fmu_paths, tmp_path, seed):
     # the sequences really reached the interesting states
     assert c.get("fmi2DoStep:0", 0) > 100 and c.get("fmi2DoStep:2", 0) > 100
     assert c.get("fmi2SetFMUstate:0", 0) > 100 and c.get("fmi2DeSerializeFMUstate:0", 0) > 50
+
+
+VALID_LOCATIONS = ("file:///abs", "file:/abs", "file://localhost/abs", "file:///abs/",
+                   "plain absolute path", "percent-encoded space and UTF-8", "unencoded space")
+MISSES = ("missing folder", "FMU root instead of resources/", "deleted resources/",
+          "a file, not a folder", "another FMU's resources", "other host", "http URI",
+          "relative path", "empty string", "NULL", "bad percent escape", "percent-encoded NUL",
+          "wrong GUID", "another FMU's GUID", "NULL GUID", "model exchange")
+
+
+def test_hostile_sequences_are_answered_without_a_crash(fmu_paths, tmp_path):
+    """Resource locations, strings, nvr = 0, fixed parameters, time going back: every FMU."""
+    fmu_dir = Path(next(iter(fmu_paths.values()))).parent
+    p = subprocess.run([sys.executable, str(CHAOS), str(fmu_dir), "--hostile", "--work",
+                        str(tmp_path)], capture_output=True, text=True, timeout=600)
+    last = p.stderr.strip().splitlines()[-1:] if p.stderr.strip() else []
+    assert p.returncode == 0, f"exit status {p.returncode} (crash); last: {last}"
+    report = json.loads(p.stdout.strip().splitlines()[-1])["hostile"]
+    assert sorted(report) == sorted(fmu_paths)
+    for model, seen in report.items():
+        assert {c: seen[c] for c in VALID_LOCATIONS} == dict.fromkeys(VALID_LOCATIONS,
+                                                                      "instance"), model
+        assert {c: seen[c] for c in MISSES} == dict.fromkeys(MISSES, "NULL"), model
+        for case in ("invalid UTF-8", "truncated UTF-8", "UTF-16 surrogate", "overlong",
+                     "NULL value"):
+            assert seen[f"fmi2SetString {case}"] == ERROR, (model, case)
+        for name in ("Real", "Integer", "Boolean", "String"):
+            assert seen[f"fmi2Get{name} nvr = 0"] == 0 and seen[f"fmi2Set{name} nvr = 0"] == 0
+        assert seen["fmi2GetFMUstate before initialisation"] == 0, model
+        assert seen["fmi2SetFMUstate of it"] == 0, model
+        if "fixed parameter unchanged" in seen:
+            assert seen["fmi2SetReal fixed parameter after initialisation"] == ERROR, model
+            assert seen["fixed parameter unchanged"] is True, model
+        assert seen["fmi2DoStep back to 0"] == ERROR, model
+        for case in ("fmi2DoStep 0 -> 0.1", "fmi2DoStep 0.1 -> 0.2", "fmi2DoStep on from 0.2",
+                     "fmi2DoStep 0.3 again after the restore",
+                     "fmi2DoStep from 0 after fmi2Reset"):
+            assert seen[case] == 0, (model, case)
+
+
+def test_state_before_initialisation_logs_nothing(make):
+    inst = make("RemusPlant", initialize=False)
+    st = inst.slave.getFMUstate()
+    inst.slave.setFMUstate(st)
+    inst.slave.freeFMUstate(st)
+    assert inst.messages == []

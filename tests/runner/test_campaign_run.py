@@ -250,6 +250,35 @@ def test_sigterm_stops_cleanly_and_says_how_to_resume(fmu_dir, tmp_path):
     assert pq.read_table(out / "runs.parquet").num_rows == meta["done"]  # readable, partial
 
 
+def test_terminal_ctrl_c_to_the_process_group_stops_like_one_sigint(fmu_dir, tmp_path):
+    # a terminal sends SIGINT to the whole foreground group: the client and its workers
+    path = write_campaign(tmp_path, runs=40)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "remus_cosim.runner.cli", "campaign",
+                             str(path), "--out", str(out), "--fmu-dir", str(fmu_dir),
+                             "--workers", "2", "--quiet", "--no-report"],
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        journal = out / "journal.jsonl"
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            if journal.exists() and journal.read_bytes().count(b"\n") >= 2:
+                break
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert "--resume" in err
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["status"] == "interrupted" and 2 <= meta["done"] < 80
+    assert pq.read_table(out / "runs.parquet").num_rows == meta["done"]
+
+
 def test_failures_and_timeouts_are_recorded_and_the_campaign_goes_on(fmu_dir, tmp_path):
     text = SHORT.format(runs=4, sampler="random").replace(
         '"current.seed" = { dist = "seed" }',
@@ -292,6 +321,7 @@ def test_output_folder_policy(fmu_dir, reference, tmp_path, capsys):
     assert "resume needs the same campaign" in capsys.readouterr().err
     assert main([*args, "--out", str(tmp_path / "nothing"), "--resume"]) == 2
     assert "nothing to resume" in capsys.readouterr().err
+    assert not (tmp_path / "nothing").exists()  # refused, and not made
     afile = tmp_path / "a_file"
     afile.write_text("")
     assert main([*args, "--out", str(afile)]) == 2
@@ -332,3 +362,48 @@ def test_campaign_bench_prints_its_ratios(fmu_dir, capsys):
     assert figs["throughput"][1]["runs"] == figs["throughput"][2]["runs"] == 2
     assert figs["overhead"]["loop_s"] > 0 and figs["overhead"]["rest_s"] > 0
     assert len(figs["memory"]["rss_mb"]) == 3
+
+
+def test_resume_refuses_a_damaged_journal(fmu_dir, reference, tmp_path, capsys):
+    import shutil
+
+    path = write_campaign(tmp_path)
+    args = ["campaign", str(path), "--fmu-dir", str(fmu_dir), "--quiet", "--no-report",
+            "--workers", "2", "--resume"]
+    lines = (reference / "journal.jsonl").read_text().splitlines(keepends=True)
+    for case, edit, words in (
+            ("a corrupt middle line", lambda ls: ls[:3] + ['{"run": 1, "vari\n'] + ls[4:],
+             "line 4 is not a journal row"),
+            ("an unknown run index", lambda ls: ls[:5] + [ls[5].replace('"run":', '"run":9', 1)]
+             + ls[6:], "line 6: run 9"),
+            ("not JSON at all", lambda ls: ["garbage\n"] + ls, "line 1 is not a journal row")):
+        out = tmp_path / case.replace(" ", "_")
+        shutil.copytree(reference, out)
+        (out / "journal.jsonl").write_text("".join(edit(lines)))
+        before = (out / "journal.jsonl").read_bytes()
+        assert main([*args, "--out", str(out)]) == 2, case
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, (case, err)
+        assert (out / "journal.jsonl").read_bytes() == before  # nothing run, nothing added
+
+
+def test_a_full_disk_names_the_file_and_leaves_no_temporary(fmu_dir, tmp_path, monkeypatch):
+    import errno
+
+    from remus_cosim.runner.campaign_store import JOURNAL, CampaignStore
+
+    plan = load_campaign(write_campaign(tmp_path), fmu_dir=fmu_dir)
+    store = CampaignStore(tmp_path / "out", plan)
+    try:
+        def full(*_a):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        monkeypatch.setattr(store._journal, "write", full)
+        with pytest.raises(OSError, match=f"cannot write {tmp_path / 'out' / JOURNAL}"):
+            store.append({"run": 0, "variant": 0, "status": "completed"})
+        monkeypatch.setattr(os, "fsync", full)
+        with pytest.raises(OSError, match="cannot write .*campaign.json: No space left"):
+            store.write_meta("running")
+        assert not list((tmp_path / "out").glob(".*.tmp"))
+    finally:
+        store.close()
