@@ -44,22 +44,25 @@ def native_unavailable(model: str, cc: str | None = None) -> str | None:
     return compiler_available(cc)
 
 
-def cache_folder(kind: str = DEFAULT_KIND, src_root: Path | str = ROOT) -> Path:
-    """The cache folder of these sources and this kind (its name is the sources' hash)."""
+def cache_folder(kind: str = DEFAULT_KIND, src_root: Path | str = ROOT, fmi: int = 2) -> Path:
+    """The cache folder of these sources, this kind and FMI version (named by the sources'
+    hash; the native FMI 3.0 FMUs in ``native-fmi3-<hash>``)."""
     if kind == "python":
         return fmu_cache_root() / sources_digest(src_root)
     from .native.build import native_digest
 
-    return fmu_cache_root() / f"native-{native_digest()}"
+    return fmu_cache_root() / (f"native-{native_digest()}" if fmi == 2
+                               else f"native-fmi3-{native_digest()}")
 
 
 def cached_fmus(models: list[str], say=None, src_root: Path | str = ROOT,
-                kind: str | None = None) -> Path:
+                kind: str | None = None, fmi: int = 2) -> Path:
     """The cache folder of these sources and ``kind``, with ``models`` built into it if missing.
 
     Keyed by the hash of the sources, so a cached FMU is never stale. ``say(line)`` is told
     what is built, and which models fall back to the python kind (a native folder then holds
-    that model's python-kind FMU, so one folder serves the whole scenario).
+    that model's python-kind FMU, so one folder serves the whole scenario). ``fmi`` 3: the
+    native kind as FMI 3.0 FMUs (the python kind is FMI 2.0 only).
     """
     kind = kind or DEFAULT_KIND
     if kind not in KINDS:
@@ -67,7 +70,10 @@ def cached_fmus(models: list[str], say=None, src_root: Path | str = ROOT,
     unknown = [m for m in models if m not in MODELS]
     if unknown:
         raise BuildError(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(MODELS)}")
-    folder = cache_folder(kind, src_root)
+    if fmi not in (2, 3) or (fmi == 3 and kind != "native"):
+        raise BuildError(f"FMI {fmi}: the FMU cache holds FMI 2.0 FMUs of both kinds and FMI 3.0 "
+                         "FMUs of the native kind")
+    folder = cache_folder(kind, src_root, fmi)
     missing = [m for m in dict.fromkeys(models) if not (folder / f"{m}.fmu").is_file()]
     if missing and say is not None:
         say(f"building {', '.join(missing)} ({kind} kind) into the FMU cache {folder} (its name "
@@ -76,12 +82,12 @@ def cached_fmus(models: list[str], say=None, src_root: Path | str = ROOT,
         why = native_unavailable(m) if kind == "native" else None
         if kind == "python" or why is not None:
             if why is not None and say is not None:
-                say(f"{m}: python kind ({why})")
+                say(f"{m}: python kind, FMI 2.0 ({why})")
             build_fmu(m, folder, src_root)
         else:
             from .native.build import build_native_fmu
 
-            build_native_fmu(m, folder)
+            build_native_fmu(m, folder, fmi=fmi)
     return folder
 
 
@@ -94,9 +100,12 @@ def fmu_kind_of(path: Path | str) -> str:
 
 
 def cli_build(args) -> int:
-    """``remus-cosim build --out DIR [--kind K] [--only NAMES]``: status 0, or 2 with a message.
+    """``remus-cosim build --out DIR [--kind K] [--fmi V] [--only NAMES]``: status 0, or 2.
 
     ``--kind both`` (the default) writes DIR/native and DIR/python; one kind writes DIR.
+    ``--fmi both`` (the default) adds the native kind as FMI 3.0 FMUs in DIR/native-fmi3
+    (``--fmi 3`` alone: only those, in DIR/native-fmi3 with --kind both, else in DIR);
+    the python kind is FMI 2.0 only.
     """
     t0 = time.perf_counter()
     kinds = KINDS if args.kind == "both" else (args.kind,)
@@ -108,19 +117,47 @@ def cli_build(args) -> int:
               f"{', '.join(MODELS)}", file=sys.stderr)
         return 2
     paths = []
-    from .native.build import ALL_PLATFORMS, HOST_PLATFORMS, PLATFORMS
+    from .native.build import (
+        ALL_PLATFORMS,
+        ALL_PLATFORMS3,
+        HOST_PLATFORMS,
+        HOST_PLATFORMS3,
+        PLATFORMS,
+        PLATFORMS3,
+    )
 
-    platforms = ALL_PLATFORMS if args.platforms == "all" else tuple(args.platforms.split(","))
-    if args.cc is not None and args.platforms == "all":
-        platforms = HOST_PLATFORMS  # another compiler builds for this machine only
-    bad = [p for p in platforms if p not in PLATFORMS]
-    if bad:
-        print(f"remus-cosim build: unknown platform(s) {', '.join(bad)}; known: "
-              f"{', '.join(PLATFORMS)}", file=sys.stderr)
+    fmi_arg = str(getattr(args, "fmi", "2") or "2")
+    versions = {"2": (2,), "3": (3,), "both": (2, 3)}.get(fmi_arg)
+    if versions is None:
+        print(f"remus-cosim build: --fmi {fmi_arg}: give 2, 3 or both", file=sys.stderr)
         return 2
+    given = None if args.platforms == "all" else tuple(args.platforms.split(","))
+    bad = [p for p in given or () if p not in PLATFORMS and p not in PLATFORMS3]
+    if bad:
+        print(f"remus-cosim build: unknown platform(s) {', '.join(bad)}; known: FMI 2.0 "
+              f"{', '.join(PLATFORMS)}; FMI 3.0 {', '.join(PLATFORMS3)}", file=sys.stderr)
+        return 2
+
+    def platforms_of(fmi: int) -> tuple[str, ...]:
+        if given is not None:
+            return given
+        if args.cc is not None:  # another compiler builds for this machine only
+            return HOST_PLATFORMS if fmi == 2 else HOST_PLATFORMS3
+        return ALL_PLATFORMS if fmi == 2 else ALL_PLATFORMS3
+
+    # (kind, FMI version, folder): the python kind is FMI 2.0 only
+    jobs = []
+    for kind in kinds:
+        for fmi in versions if kind == "native" else (2,):
+            if kind == "python" and 2 not in versions and len(kinds) == 1:
+                print("remus-cosim build: the python kind is FMI 2.0 only; --fmi 3 builds the "
+                      "native kind", file=sys.stderr)
+                return 2
+            sub = kind if fmi == 2 else "native-fmi3"
+            nested = len(kinds) > 1 or (kind == "native" and len(versions) > 1)
+            jobs.append((kind, fmi, out / sub if nested else out))
     try:
-        for kind in kinds:
-            folder = out / kind if len(kinds) > 1 else out
+        for kind, fmi, folder in jobs:
             if kind == "python":
                 paths += build_all(folder, names, win64=getattr(args, "win64", False))
                 continue
@@ -129,10 +166,11 @@ def cli_build(args) -> int:
             for n in names:
                 why = native_unavailable(n, args.cc)
                 if why is not None:
-                    print(f"{n}: python kind in {folder} ({why})", file=sys.stderr)
+                    print(f"{n}: python kind (FMI 2.0) in {folder} ({why})", file=sys.stderr)
                     paths.append(build_fmu(n, folder))
                 else:
-                    paths.append(build_native_fmu(n, folder, cc=args.cc, platforms=platforms))
+                    paths.append(build_native_fmu(n, folder, cc=args.cc,
+                                                  platforms=platforms_of(fmi), fmi=fmi))
     except BuildError as exc:
         print(f"remus-cosim build: {exc}", file=sys.stderr)
         return 2

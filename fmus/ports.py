@@ -261,11 +261,13 @@ def read_items(model_description: bytes) -> dict[str, dict[str, int]]:
     """
     root = ET.fromstring(model_description)
     out: dict[str, dict[str, int]] = {}
-    for tool in root.iterfind("VendorAnnotations/Tool"):
-        if tool.get("name") == ITEMS_TOOL:
-            for el in tool.iterfind("Choices/Items"):
-                out[el.get("variable", "")] = {it.get("name", ""): int(it.get("value", "0"))
-                                               for it in el.iterfind("Item")}
+    # FMI 2.0: VendorAnnotations/Tool name=...; FMI 3.0: Annotations/Annotation type=...
+    tools = [t for t in root.iterfind("VendorAnnotations/Tool") if t.get("name") == ITEMS_TOOL]
+    tools += [a for a in root.iterfind("Annotations/Annotation") if a.get("type") == ITEMS_TOOL]
+    for tool in tools:
+        for el in tool.iterfind("Choices/Items"):
+            out[el.get("variable", "")] = {it.get("name", ""): int(it.get("value", "0"))
+                                           for it in el.iterfind("Item")}
     types = {st.get("name"): {it.get("name", ""): int(it.get("value", "0"))
                               for it in st.iterfind("Enumeration/Item")}
              for st in root.iterfind("TypeDefinitions/SimpleType")}
@@ -273,6 +275,13 @@ def read_items(model_description: bytes) -> dict[str, dict[str, int]]:
         enum = sv.find("Enumeration")
         if enum is not None and enum.get("declaredType") in types:
             out[sv.get("name", "")] = types[enum.get("declaredType")]
+    # FMI 3.0: EnumerationType definitions, Enumeration variables
+    types3 = {et.get("name"): {it.get("name", ""): int(it.get("value", "0"))
+                               for it in et.iterfind("Item")}
+              for et in root.iterfind("TypeDefinitions/EnumerationType")}
+    for ev in root.iterfind("ModelVariables/Enumeration"):
+        if ev.get("declaredType") in types3:
+            out[ev.get("name", "")] = types3[ev.get("declaredType")]
     return out
 
 

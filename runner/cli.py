@@ -45,9 +45,16 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
         p.add_argument("--cc", default=None,
                        help="C compiler for the native kind (default: python -m ziglang cc; "
                             "another compiler builds linux64 only)")
+        p.add_argument("--fmi", choices=("2", "3", "both"), default="both",
+                       help="FMI version of the native kind (default both: FMI 2.0 in "
+                            "<out>/native, FMI 3.0 in <out>/native-fmi3); the python kind is "
+                            "FMI 2.0 only")
         p.add_argument("--platforms", default="all",
-                       help="native kind: comma-separated FMI 2.0 platforms (linux64, win64, "
-                            "darwin64) or all (the default); the python kind is linux64 only")
+                       help="native kind: comma-separated platforms, FMI 2.0 (linux64, win64, "
+                            "darwin64) or FMI 3.0 (x86_64-linux, aarch64-linux, "
+                            "x86_64-windows, x86_64-darwin, aarch64-darwin), each mapped to "
+                            "the other version's folders, or all (the default); the python "
+                            "kind is linux64 only")
         p.add_argument("--win64", action="store_true",
                        help="also ship pythonfmu's Windows runtime (untested; Linux only "
                             "by default)")

@@ -33,14 +33,18 @@ import fmpy
 
 from .. import __version__
 from ..build import ZIP_DATE, BuildError, documentation_html
+from .description3 import build_description, fmi3_model_description
 from .interface import config_header, slave_class, vars_source
 from .macho import universal_macho
-from .registry import FRAMEWORK_HEADERS, FRAMEWORK_SOURCES, NATIVE_MODELS
+from .registry import FRAMEWORK_HEADERS, FRAMEWORK_SOURCES, FRONT_ENDS, NATIVE_MODELS
 
 HERE = Path(__file__).resolve().parent
 SRC, MODELS_DIR = HERE / "src", HERE / "models"
 FMI_HEADERS_DIR = Path(fmpy.__file__).resolve().parent / "c-code"
-FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+FMI2_HEADERS = FMI_HEADERS[2]
+FMI_VERSIONS = (2, 3)
 
 WARNINGS = ("-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wshadow", "-Wstrict-prototypes",
             "-Wmissing-prototypes")
@@ -69,23 +73,57 @@ PLATFORMS = {
 ALL_PLATFORMS = tuple(PLATFORMS)
 HOST_PLATFORMS = ("linux64",)  # what this machine runs: the FMU cache builds only these
 
+# FMI 3.0: one folder per architecture-OS tuple, so a Mac gets one thin binary per CPU
+PLATFORMS3 = {
+    "x86_64-linux": Platform("x86_64-linux", ("x86_64-linux-gnu.2.17",), ".so",
+                             ("-shared", "-lm")),
+    "aarch64-linux": Platform("aarch64-linux", ("aarch64-linux-gnu.2.17",), ".so",
+                              ("-shared", "-lm")),
+    "x86_64-windows": Platform("x86_64-windows", ("x86_64-windows-gnu",), ".dll", ("-shared",)),
+    "x86_64-darwin": Platform("x86_64-darwin", ("x86_64-macos",), ".dylib", ("-shared", "-lm")),
+    "aarch64-darwin": Platform("aarch64-darwin", ("aarch64-macos",), ".dylib",
+                               ("-shared", "-lm")),
+}
+ALL_PLATFORMS3 = tuple(PLATFORMS3)
+HOST_PLATFORMS3 = ("x86_64-linux",)
+# the FMI 3.0 folders of each FMI 2.0 platform name (--platforms takes either)
+PLATFORMS3_OF = {"linux64": ("x86_64-linux", "aarch64-linux"), "win64": ("x86_64-windows",),
+                 "darwin64": ("x86_64-darwin", "aarch64-darwin")}
+
+
+def platforms_for(fmi: int, platforms: tuple[str, ...]) -> tuple[str, ...]:
+    """The platform folders of FMI version ``fmi`` for names of either version."""
+    table = PLATFORMS if fmi == 2 else PLATFORMS3
+    out: list[str] = []
+    for p in platforms:
+        if p in table:
+            out.append(p)
+        elif fmi == 3 and p in PLATFORMS3_OF:
+            out += PLATFORMS3_OF[p]
+        elif fmi == 2 and p in PLATFORMS3:
+            out += [k for k, v in PLATFORMS3_OF.items() if p in v]
+        else:
+            raise BuildError(f"unknown platform {p!r}; FMI 2.0: {', '.join(PLATFORMS)}; "
+                             f"FMI 3.0: {', '.join(PLATFORMS3)}")
+    return tuple(dict.fromkeys(out))
+
 
 def native_models() -> list[str]:
     """Models that have a native kind in this source tree."""
     return [m for m, spec in NATIVE_MODELS.items() if (MODELS_DIR / f"{spec.stem}.c").is_file()]
 
 
-def source_files(model: str) -> dict[str, bytes]:
+def source_files(model: str, fmi: int = 2) -> dict[str, bytes]:
     """Every file of the model's sources/ folder except the generated interface."""
     spec = NATIVE_MODELS[model]
     files: dict[str, bytes] = {}
-    for name in (*FRAMEWORK_SOURCES, *FRAMEWORK_HEADERS, *spec.shared):
+    for name in (*FRAMEWORK_SOURCES, FRONT_ENDS[fmi], *FRAMEWORK_HEADERS, *spec.shared):
         files[name] = (SRC / name).read_bytes()
     for ext in (".c", ".h"):
         files[spec.stem + ext] = (MODELS_DIR / f"{spec.stem}{ext}").read_bytes()
     for name, make in spec.generate.items():
         files[name] = make().encode()
-    for name in FMI2_HEADERS:
+    for name in FMI_HEADERS[fmi]:
         files[name] = (FMI_HEADERS_DIR / name).read_bytes()
     return files
 
@@ -118,7 +156,7 @@ def compile_binary(files: dict[str, bytes], model: str, platform: Platform, out:
         for name, data in files.items():
             (d / name).write_bytes(data)
         c_files = sorted(n for n in files if n.endswith(".c"))
-        if cc is not None and platform.folder != "linux64":
+        if cc is not None and platform.folder not in ("linux64", "x86_64-linux"):
             raise BuildError(f"{model}: --cc {cc} builds for this machine only; "
                              f"{platform.folder} needs zig")
         slices = []
@@ -141,32 +179,46 @@ def compile_binary(files: dict[str, bytes], model: str, platform: Platform, out:
 
 
 def build_native_fmu(model: str, out_dir: Path | str, cc: str | None = None,
-                     platforms: tuple[str, ...] = HOST_PLATFORMS,
-                     extra_flags: tuple[str, ...] = ()) -> Path:
-    """Build ``out_dir/<model>.fmu``, the native kind of ``model``."""
+                     platforms: tuple[str, ...] | None = None,
+                     extra_flags: tuple[str, ...] = (), fmi: int = 2) -> Path:
+    """Build ``out_dir/<model>.fmu``, the native kind of ``model`` as an FMI ``fmi`` FMU.
+
+    ``platforms``: folders of that FMI version, or of the other (mapped by
+    ``platforms_for``); default: this machine's.
+    """
     if model not in NATIVE_MODELS:
         raise BuildError(f"no native kind of {model!r}; native: {', '.join(native_models())}")
-    unknown = [p for p in platforms if p not in PLATFORMS]
-    if unknown:
-        raise BuildError(f"unknown platform(s) {', '.join(unknown)}; known: {', '.join(PLATFORMS)}")
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r}: the native FMUs are FMI 2.0 or 3.0")
+    table = PLATFORMS if fmi == 2 else PLATFORMS3
+    if platforms is None:
+        platforms = HOST_PLATFORMS if fmi == 2 else HOST_PLATFORMS3
+    platforms = platforms_for(fmi, tuple(platforms))
     spec = NATIVE_MODELS[model]
     cls = slave_class(model)
-    files = source_files(model)
+    files = source_files(model, fmi)
     files["model_config.h"] = config_header(model, spec.stem, cls.PORTS).encode()
     c_files = sorted([n for n in files if n.endswith(".c")] + ["model_vars.c"])
     # the GUID: the interface and every source byte, so another build is another GUID
-    h = hashlib.sha256(tostring(model_description(model, c_files, None)))
+    h = hashlib.sha256((b"FMI 3.0\0" if fmi == 3 else b"")
+                       + tostring(model_description(model, c_files, None)))
     for name in sorted(files):
         h.update(name.encode() + b"\0" + files[name] + b"\0")
     d = h.hexdigest()
     guid = f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}"
     files["model_vars.c"] = vars_source(model, cls.PORTS, guid).encode()
     xml = model_description(model, c_files, guid)
+    if fmi == 3:
+        xml = fmi3_model_description(xml, guid)
 
     archive: dict[str, bytes] = {f"sources/{n}": data for n, data in files.items()}
+    if fmi == 3:
+        archive["sources/buildDescription.xml"] = parseString(
+            tostring(build_description(model, c_files), "utf-8")).toprettyxml(
+                indent="  ", encoding="UTF-8")
     with tempfile.TemporaryDirectory(prefix="remus_native_bin_") as tmp:
         for name in platforms:
-            plat = PLATFORMS[name]
+            plat = table[name]
             lib = Path(tmp) / f"{model}{plat.suffix}"
             compile_binary(files, model, plat, lib, cc, extra_flags)
             archive[f"binaries/{plat.folder}/{model}{plat.suffix}"] = lib.read_bytes()
@@ -218,12 +270,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="folder for the .fmu files")
     ap.add_argument("--cc", default=None, help="C compiler (default: python -m ziglang cc)")
     ap.add_argument("--platforms", default="all",
-                    help=f"comma-separated FMI 2.0 platforms ({', '.join(PLATFORMS)}) or all")
+                    help=f"comma-separated platforms (FMI 2.0: {', '.join(PLATFORMS)}; FMI 3.0: "
+                    f"{', '.join(PLATFORMS3)}) or all")
+    ap.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=2, help="FMI version")
     args = ap.parse_args(argv)
-    platforms = ALL_PLATFORMS if args.platforms == "all" else tuple(args.platforms.split(","))
+    if args.platforms == "all":
+        platforms = ALL_PLATFORMS if args.fmi == 2 else ALL_PLATFORMS3
+    else:
+        platforms = tuple(args.platforms.split(","))
     try:
         for m in args.models or native_models():
-            print(build_native_fmu(m, args.out, cc=args.cc, platforms=platforms))
+            print(build_native_fmu(m, args.out, cc=args.cc, platforms=platforms, fmi=args.fmi))
     except BuildError as exc:
         print(f"build: {exc}", file=sys.stderr)
         return 2

@@ -11,8 +11,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-# the framework, compiled into every native FMU
-FRAMEWORK_SOURCES = ("framework.c", "fmi2_functions.c")
+# the framework, compiled into every native FMU, and the front end of each FMI version
+FRAMEWORK_SOURCES = ("framework.c",)
+FRONT_ENDS = {2: "fmi2_functions.c", 3: "fmi3_functions.c"}
 FRAMEWORK_HEADERS = ("model.h", "framework.h")
 
 

@@ -122,6 +122,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (functions != NULL) fi->callbacks = *functions;
     fi->host.sink = fmi2_sink;
     fi->host.fmi_callbacks = &fi->callbacks;
+    fi->host.percent_is_format = 1;
     Instance *inst = &fi->inst;
     inst->magic = INSTANCE_MAGIC;
     inst->host = &fi->host;

@@ -60,6 +60,10 @@ void fmu_vlog(Instance *inst, LogLevel level, const char *fmt, va_list ap) {
         snprintf(inst->failed, sizeof inst->failed, "%s%s",
                  strncmp(why, prefix, strlen(prefix)) == 0 ? "" : prefix, why);
     }
+    if (!inst->host->percent_is_format) {
+        inst->host->sink(inst, level, raw);
+        return;
+    }
     escape_percent(raw, msg, sizeof msg);
     inst->host->sink(inst, level, msg);
 }

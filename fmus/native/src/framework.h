@@ -1,4 +1,4 @@
-/* What the FMI front ends (fmi2_functions.c, later fmi3) share: the variable table the build
+/* What the FMI front ends (fmi2_functions.c, fmi3_functions.c) share: the variable table the build
  * generates (model_vars.c), the instance life cycle, the checks and the logging. Models do not
  * include this; they see model.h only. */
 #ifndef REMUS_FRAMEWORK_H
@@ -39,6 +39,7 @@ struct HostCallbacks {
     LogSink sink;
     const void *fmi_callbacks; /* the front end's own callback record */
     int quiet;                 /* > 0: messages are dropped (outputs refreshed on demand) */
+    int percent_is_format;     /* FMI 2.0: the host's logger reads the message as a format */
 };
 
 #define INSTANCE_MAGIC 0x52454d55u /* "REMU": a live instance */
