@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .campaign_spec import CampaignPlan, VariantPlan
-from .master import FmuSet, FmuSlave, Master, Observer
+from .master import FmuSet, FmuSlave, Master, Observer, fmu_slave
 
 STATUSES = ("completed", "failed", "timeout", "error", "crashed")
 
@@ -80,7 +80,7 @@ class WorkerState:
                 if s is not None:
                     s.release()
                 path = Path(self.fmu_files[v.fmus[comp]])
-                s = FmuSlave(comp, path, v.interfaces[comp], self.fmuset.unzip(path), reuse=True)
+                s = fmu_slave(comp, path, v.interfaces[comp], self.fmuset.unzip(path), reuse=True)
                 have[comp] = s
             out.append(s)
         return out

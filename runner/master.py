@@ -129,6 +129,8 @@ class FmuSlave:
         # loaded, instantiated, initialized, terminated, error, fatal, freed
         self.state = "loaded"
         self._n_in = self._n_out = 0
+        # FMI 2.0 calls take no arguments beyond these (cf. Fmu3Slave)
+        self._in_args = self._out_args = self._step_args = ()
 
     # start-up ---------------------------------------------------------------
 
@@ -268,6 +270,134 @@ class FmuSlave:
         if self.state in ("instantiated", "initialized", "terminated", "error"):
             self._fmu.fmi2FreeInstance(self._fmu.component)
         self.state = "freed"
+
+
+class Fmu3Slave(FmuSlave):
+    """One FMI 3.0 co-simulation instance on fmpy's :class:`fmpy.fmi3.FMU3Slave`.
+
+    The same hot path as :class:`FmuSlave`: fmpy's bound C functions called with
+    preallocated arrays. FMI 3.0's get and set take the number of values after the array
+    (``_value_args``) and doStep four out-arguments (``_step_args``, preallocated here), so the
+    master's direct loop passes those extra arguments; no Event Mode (eventModeUsed false)
+    and no early return, so a step's out-arguments need no reading.
+    """
+
+    FMI = 3
+
+    def __init__(self, name: str, fmu_path: str | Path, interface: ModelInterface,
+                 unzip_dir: str | Path, reuse: bool = False):
+        from fmpy.fmi3 import FMU3Slave
+
+        self.name = name
+        self.reuse = reuse
+        self.interface = interface
+        self.fmu_path = Path(fmu_path)
+        self._fmu = FMU3Slave(guid=interface.guid, unzipDirectory=str(unzip_dir),
+                              modelIdentifier=interface.model_identifier, instanceName=name)
+        f = self._fmu._functions
+        self._get_real = f["fmi3GetFloat64"]
+        self._set_real = f["fmi3SetFloat64"]
+        self._do_step = f["fmi3DoStep"]
+        self._event = ctypes.c_bool(False)
+        self._terminate = ctypes.c_bool(False)
+        self._early = ctypes.c_bool(False)
+        self._last_time = ctypes.c_double(0.0)
+        self._step_args = (ctypes.byref(self._event), ctypes.byref(self._terminate),
+                           ctypes.byref(self._early), ctypes.byref(self._last_time))
+        self.state = "loaded"
+        self._n_in = self._n_out = 0
+        self._in_args = self._out_args = (0,)
+
+    def instantiate(self, logger) -> None:
+        _CURRENT_LOGGER[0] = logger
+        if self.reuse and self.state in ("instantiated", "initialized", "terminated"):
+            self._wrap("fmi3Reset", self._fmu.reset)
+            self.state = "instantiated"
+            return
+        name = self.name
+
+        # FMI 3.0's logger is plain (no format, no instance name): the FMU names itself in
+        # its messages; the component is this slave's
+        def _log(env, status, category, message):
+            _CURRENT_LOGGER[0](name, int(status), (category or b"").decode("utf-8", "replace"),
+                               (message or b"").decode("utf-8", "replace"))
+
+        self._fmu.instantiate(visible=False, loggingOn=True, eventModeUsed=False,
+                              earlyReturnAllowed=False, logMessage=_log)
+        self.state = "instantiated"
+
+    def setup_experiment(self, start: float, stop: float) -> None:
+        # FMI 3.0 gives the experiment to fmi3EnterInitializationMode
+        self._start, self._stop = start, stop
+
+    def set_values(self, values: dict[str, Any]) -> None:
+        by_type: dict[str, tuple[list[int], list[Any]]] = {}
+        for name, v in values.items():
+            var = self.interface.variables[name]
+            vrs, vals = by_type.setdefault(var.type, ([], []))
+            vrs.append(var.vr)
+            vals.append(v)
+        for typ, (vrs, vals) in by_type.items():
+            if typ == "Real":
+                self._wrap("fmi3SetFloat64", self._fmu.setFloat64, vrs, [float(v) for v in vals])
+            elif typ in ("Integer", "Enumeration"):
+                self._wrap("fmi3SetInt32", self._fmu.setInt32, vrs, [int(v) for v in vals])
+            elif typ == "Boolean":
+                self._wrap("fmi3SetBoolean", self._fmu.setBoolean, vrs, [bool(v) for v in vals])
+            elif typ == "String":
+                self._wrap("fmi3SetString", self._fmu.setString, vrs, [str(v) for v in vals])
+
+    def enter_initialization_mode(self) -> None:
+        self._wrap("fmi3EnterInitializationMode", self._fmu.enterInitializationMode, None,
+                   self._start, self._stop)
+
+    def exit_initialization_mode(self) -> None:
+        self._wrap("fmi3ExitInitializationMode", self._fmu.exitInitializationMode)
+        self.state = "initialized"
+
+    def prepare(self, inputs, u, outputs, y) -> None:
+        super().prepare(inputs, u, outputs, y)
+        self._in_args = (self._n_in,)
+        self._out_args = (self._n_out,)
+
+    def set_inputs(self) -> None:
+        if self._n_in:
+            s = self._set_real(self._c, self._vr_in, self._n_in, self._p_in, self._n_in)
+            if s > 1:
+                self._check("fmi3SetFloat64", s)
+
+    def get_outputs(self) -> None:
+        if self._n_out:
+            s = self._get_real(self._c, self._vr_out, self._n_out, self._p_out, self._n_out)
+            if s > 1:
+                self._check("fmi3GetFloat64", s)
+
+    def do_step(self, t: float, h: float) -> None:
+        s = self._do_step(self._c, t, h, True, *self._step_args)
+        if s > 1:
+            self._check("fmi3DoStep", s)
+
+    def terminate(self) -> None:
+        if self.state == "initialized":
+            self._wrap("fmi3Terminate", self._fmu.terminate)
+            self.state = "terminated"
+
+    def release(self) -> None:
+        """fmi3FreeInstance, whatever ``reuse`` says (the library stays loaded)."""
+        if self.state in ("instantiated", "initialized", "terminated", "error"):
+            self._fmu.fmi3FreeInstance(self._fmu.component)
+        self.state = "freed"
+
+
+def fmu_slave(name: str, fmu_path: str | Path, interface: ModelInterface,
+              unzip_dir: str | Path, reuse: bool = False) -> FmuSlave:
+    """The slave of the FMU's FMI version: :class:`FmuSlave` (2.0) or :class:`Fmu3Slave`."""
+    cls = Fmu3Slave if str(interface.fmi_version).startswith("3") else FmuSlave
+    return cls(name, fmu_path, interface, unzip_dir, reuse=reuse)
+
+
+# the slaves whose C functions the master's direct loop calls itself
+_DIRECT_SLAVES = (FmuSlave, Fmu3Slave)
 
 
 # --------------------------------------------------------------------------
@@ -588,12 +718,13 @@ class Master:
         # fmpy's bound C functions straight from here, no Python frame per FMI call
         # and no step-multiple arithmetic (docs/speed.md); the same calls in the same order
         direct = (jacobi and all(m == 1 for *_, m in due)
-                  and all(type(s) is FmuSlave for s, *_ in due))
+                  and all(type(s) in _DIRECT_SLAVES for s, *_ in due))
         if direct:
-            sets = [(s, s._set_real, s._c, s._vr_in, s._n_in, s._p_in, u, idx)
+            # FMI 3.0 calls take more arguments (Fmu3Slave): empty tuples for FMI 2.0
+            sets = [(s, s._set_real, s._c, s._vr_in, s._n_in, s._p_in, s._in_args, u, idx)
                     for s, u, idx, has_in, _m in due if has_in and s._n_in]
-            steps = [(s, s._do_step, s._c, s._get_real, s._vr_out, s._n_out, s._p_out)
-                     for s, *_ in due]
+            steps = [(s, s._do_step, s._step_args, s._c, s._get_real, s._vr_out, s._n_out,
+                      s._p_out, s._out_args) for s, *_ in due]
         for k in range(self.n_steps):
             self.k = k
             if self._interrupted:
@@ -603,19 +734,20 @@ class Master:
                 self._apply_events(k)
             try:
                 if direct:
-                    for s, set_real, c, vr, n, p, u, idx in sets:
+                    for s, set_real, c, vr, n, p, more, u, idx in sets:
                         take(Y, idx, out=u)
-                        status = set_real(c, vr, n, p)
+                        status = set_real(c, vr, n, p, *more)
                         if status > 1:
-                            s._check("fmi2SetReal", status)
-                    for s, do_step, c, get_real, vr, n, p in steps:
-                        status = do_step(c, t, h, 1)
+                            s._check("fmi2SetReal" if not more else "fmi3SetFloat64", status)
+                    for s, do_step, step_more, c, get_real, vr, n, p, more in steps:
+                        status = do_step(c, t, h, 1, *step_more)
                         if status > 1:
-                            s._check("fmi2DoStep", status)
+                            s._check("fmi2DoStep" if not step_more else "fmi3DoStep", status)
                         if n:
-                            status = get_real(c, vr, n, p)
+                            status = get_real(c, vr, n, p, *more)
                             if status > 1:
-                                s._check("fmi2GetReal", status)
+                                s._check("fmi2GetReal" if not more else "fmi3GetFloat64",
+                                         status)
                 elif jacobi:
                     for s, u, idx, has_in, m in due:
                         if has_in and k % m == 0:
@@ -862,7 +994,7 @@ def master_for(scenario: Scenario, observers: Sequence[Observer] = (),
     """A :class:`Master` for a bound scenario (see ``schema.load_scenario``)."""
     b = scenario.binding
     fmus = fmus or FmuSet()
-    slaves = [FmuSlave(n, b.fmus[n], b.interfaces[n], fmus.unzip(b.fmus[n]))
+    slaves = [fmu_slave(n, b.fmus[n], b.interfaces[n], fmus.unzip(b.fmus[n]))
               for n in scenario.components]
     sim = scenario.simulation
     m = Master(slaves, b.connections, start=sim.start, stop=sim.stop, step=sim.step,

@@ -141,11 +141,13 @@ class _Checker:
             except Exception as e:  # fmpy raises plain Exceptions for bad files
                 self.add(path, f"cannot read the modelDescription of {p}: {e}")
                 continue
-            if iface.fmi_version != "2.0":
-                self.add(path, f"{p} is FMI {iface.fmi_version}; only FMI 2.0 is supported")
+            if iface.fmi_version not in ("2.0", "3.0"):  # the fmpy master runs both
+                self.add(path, f"{p} is FMI {iface.fmi_version}; only FMI 2.0 and 3.0 are "
+                         "supported")
                 continue
             if iface.model_identifier is None:
-                self.add(path, f"{p} has no co-simulation interface; only FMI 2.0 CS is supported")
+                self.add(path, f"{p} has no co-simulation interface; only co-simulation FMUs "
+                         "are supported")
                 continue
             self.fmus[name] = p
             self.interfaces[name] = iface

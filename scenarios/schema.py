@@ -429,6 +429,12 @@ def read_interface(fmu_path: str | Path) -> ModelInterface:
     return _read_interface(p, st.st_size, st.st_mtime_ns)
 
 
+# FMI 3.0 scalar types under their FMI 2.0 names, which the binding and the master use (an
+# FMI 3.0 FMU's Float64 is set with fmi3SetFloat64 where an FMI 2.0 Real is set with
+# fmi2SetReal); the other FMI 3.0 types keep their names and are refused where unsupported
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
 @functools.lru_cache(maxsize=64)
 def _read_interface(p: Path, _size: int, _mtime: int) -> ModelInterface:
     from fmpy import read_model_description
@@ -440,6 +446,8 @@ def _read_interface(p: Path, _size: int, _mtime: int) -> ModelInterface:
     choices = read_items(model_description_bytes(p))
     variables = {}
     for v in md.modelVariables:
+        if v.causality == "independent":  # FMI 3.0's time: the master's, never connected
+            continue
         dt = getattr(v, "declaredType", None)
         unit = getattr(v, "unit", None)
         if unit is None and dt is not None:
@@ -449,7 +457,8 @@ def _read_interface(p: Path, _size: int, _mtime: int) -> ModelInterface:
         hi = _number(getattr(v, "max", None) if getattr(v, "max", None) is not None
                      else getattr(dt, "max", None))
         variables[v.name] = Variable(
-            name=v.name, vr=int(v.valueReference), type=v.type, causality=v.causality,
+            name=v.name, vr=int(v.valueReference), type=FMI3_TYPES.get(v.type, v.type),
+            causality=v.causality,
             variability=v.variability, unit=unit or None, start=v.start,
             min=lo, max=hi, items=choices.get(v.name), description=v.description or "",
         )
