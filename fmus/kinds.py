@@ -103,9 +103,9 @@ def cli_build(args) -> int:
     """``remus-cosim build --out DIR [--kind K] [--fmi V] [--only NAMES]``: status 0, or 2.
 
     ``--kind both`` (the default) writes DIR/native and DIR/python; one kind writes DIR.
-    ``--fmi both`` (the default) adds the native kind as FMI 3.0 FMUs in DIR/native-fmi3
-    (``--fmi 3`` alone: only those, in DIR/native-fmi3 with --kind both, else in DIR);
-    the python kind is FMI 2.0 only.
+    The native kind's FMI 3.0 FMUs (``--fmi both``, the default, or ``--fmi 3``) always go to
+    DIR/native-fmi3, so the FMI 2.0 layout is that of a build without them; the python kind
+    is FMI 2.0 only.
     """
     t0 = time.perf_counter()
     kinds = KINDS if args.kind == "both" else (args.kind,)
@@ -153,9 +153,10 @@ def cli_build(args) -> int:
                 print("remus-cosim build: the python kind is FMI 2.0 only; --fmi 3 builds the "
                       "native kind", file=sys.stderr)
                 return 2
-            sub = kind if fmi == 2 else "native-fmi3"
-            nested = len(kinds) > 1 or (kind == "native" and len(versions) > 1)
-            jobs.append((kind, fmi, out / sub if nested else out))
+            if fmi == 3:
+                jobs.append((kind, fmi, out / "native-fmi3"))
+            else:
+                jobs.append((kind, fmi, out / kind if len(kinds) > 1 else out))
     try:
         for kind, fmi, folder in jobs:
             if kind == "python":

@@ -46,9 +46,8 @@ def _add_arguments(name: str, p: argparse.ArgumentParser) -> None:
                        help="C compiler for the native kind (default: python -m ziglang cc; "
                             "another compiler builds linux64 only)")
         p.add_argument("--fmi", choices=("2", "3", "both"), default="both",
-                       help="FMI version of the native kind (default both: FMI 2.0 in "
-                            "<out>/native, FMI 3.0 in <out>/native-fmi3); the python kind is "
-                            "FMI 2.0 only")
+                       help="FMI versions of the native kind (default both; the FMI 3.0 FMUs "
+                            "go to <out>/native-fmi3); the python kind is FMI 2.0 only")
         p.add_argument("--platforms", default="all",
                        help="native kind: comma-separated platforms, FMI 2.0 (linux64, win64, "
                             "darwin64) or FMI 3.0 (x86_64-linux, aarch64-linux, "

@@ -8,8 +8,9 @@ references, units, ranges and texts.
 - Real -> Float64, Integer -> Int32, Boolean -> Boolean; vectors stay the scalars
   ``eta[1]`` .. ``eta[6]`` (docs/native.md says why, not Float64 arrays);
 - a choice stays an Int32 with min 1 and max n, its items in the description and in the
-  Annotation of type ``remus-cosim`` (FMI 2.0: VendorAnnotations, tool ``remus-cosim``) (no FMI 3.0 Enumeration:
-  libcosim and Ecos drop enumerations, see fmus/ports.py);
+  Annotation of type ``remus-cosim`` (FMI 2.0: the VendorAnnotations tool ``remus-cosim``);
+  no FMI 3.0 Enumeration, so every importer sets a choice as FMI 2.0 ones do (Ecos and
+  libcosim drop FMI 2.0 enumerations, fmus/ports.py; docs/native.md);
 - ModelStructure names value references (FMI 3.0) where FMI 2.0 names 1-based indices;
 - no Event Mode, no early return, no intermediate update.
 """

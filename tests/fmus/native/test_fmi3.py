@@ -204,19 +204,22 @@ def test_fmi3_calls_check_state_and_arguments(fmus, tmp_path):
 def test_build_writes_both_versions_side_by_side(tmp_path):
     from remus_cosim.fmus.kinds import cli_build
 
+    # one kind: FMI 2.0 in DIR as before, FMI 3.0 beside it in DIR/native-fmi3
     args = Namespace(out=str(tmp_path), only=["Reference"], kind="native", cc=None,
                      platforms="x86_64-linux", fmi="both", win64=False)
     assert cli_build(args) == 0
-    md2, md3 = _md(tmp_path / "native" / "Reference.fmu"), _md(
-        tmp_path / "native-fmi3" / "Reference.fmu")
+    md2, md3 = _md(tmp_path / "Reference.fmu"), _md(tmp_path / "native-fmi3" / "Reference.fmu")
     assert (md2.get("fmiVersion"), md3.get("fmiVersion")) == ("2.0", "3.0")
-    with zipfile.ZipFile(tmp_path / "native" / "Reference.fmu") as z:
+    with zipfile.ZipFile(tmp_path / "Reference.fmu") as z:
         assert "binaries/linux64/Reference.so" in z.namelist()  # x86_64-linux, FMI 2.0 name
     with zipfile.ZipFile(tmp_path / "native-fmi3" / "Reference.fmu") as z:
         names = z.namelist()
         assert "binaries/x86_64-linux/Reference.so" in names
         assert "sources/buildDescription.xml" in names and "sources/fmi3_functions.c" in names
         assert "sources/fmi2_functions.c" not in names
+    assert cli_build(Namespace(**{**vars(args), "out": str(tmp_path / "only3"), "fmi": "3"})) == 0
+    assert sorted(p.relative_to(tmp_path / "only3").as_posix()
+                  for p in (tmp_path / "only3").rglob("*.fmu")) == ["native-fmi3/Reference.fmu"]
 
 
 def test_the_fmu_cache_holds_fmi3_fmus(tmp_path, monkeypatch):
