@@ -1,4 +1,4 @@
-"""Plans for the C host (host/fmi2_host.c): a bound scenario as the host's plain-text plan.
+"""Plans for the C hosts (host/fmi2_host.c, host/fmi3_host.c): a bound scenario as a plan.
 
 ``write_plan`` writes the components (binary, unzipped folder, GUID), the start values with
 their FMI types, the Real connections, the recorded outputs and the time grid, in the
@@ -10,7 +10,9 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
-PLATFORM_SUFFIX = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}
+PLATFORM_SUFFIX = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib",
+                   # FMI 3.0 platform tuples
+                   "x86_64-linux": ".so", "aarch64-linux": ".so", "x86_64-windows": ".dll"}
 
 
 def unzip(fmu: Path, where: Path) -> Path:

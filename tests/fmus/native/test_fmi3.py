@@ -10,8 +10,11 @@ numbers bit for bit, and the FMI 3.0 calls check their state and arguments.
 from __future__ import annotations
 
 import ctypes
+import os
 import shutil
 import struct
+import subprocess
+import sys
 import zipfile
 from argparse import Namespace
 from pathlib import Path
@@ -21,10 +24,18 @@ import numpy as np
 import pytest
 
 from remus_cosim.fmus.build import BuildError
-from remus_cosim.fmus.native.build import ALL_PLATFORMS3, build_native_fmu, native_models
+from remus_cosim.fmus.native.build import (
+    ALL_PLATFORMS3,
+    FMI_HEADERS,
+    FMI_HEADERS_DIR,
+    build_native_fmu,
+    native_models,
+)
 from remus_cosim.runner.master import Fmu3Slave, FmuSlave, master_for
 from remus_cosim.scenarios import SHIPPED_DIR
 from remus_cosim.scenarios.schema import load_scenario, read_interface
+
+from .host_plan import write_plan
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
@@ -280,3 +291,100 @@ def test_fmpy_builds_the_fmi3_fmu_from_its_sources(fmus, tmp_path):
     a, _ = _run(name, dict.fromkeys(comps, fmus[3]))
     b, _ = _run(name, {**dict.fromkeys(comps, fmus[3]), ref: out.parent})
     np.testing.assert_array_equal(b.values, a.values)
+
+
+# ------------------------------------------------------------------ the FMI 3.0 C host
+
+HOST3 = Path(__file__).with_name("host") / "fmi3_host.c"
+HOST_PLATFORMS = ("x86_64-linux", "aarch64-linux", "x86_64-windows")
+HOST_STOP = 20.0  # 2000 steps of 0.01 s
+
+
+def _zig(target: str, out: Path, include: Path, *extra: str) -> Path:
+    cmd = [sys.executable, "-m", "ziglang", "cc", "-target", target, "-std=c99", "-O2",
+           "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", f"-I{include}", "-o", str(out),
+           str(HOST3), *extra]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out
+
+
+def _host_run(cmd: list[str], env=None) -> None:
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+    assert r.returncode == 0, f"{cmd[0]}: exit {r.returncode}\n{r.stderr[-3000:]}"
+
+
+def _csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+
+
+@pytest.fixture(scope="module")
+def host_setup(tmp_path_factory):
+    """The loop's FMI 3.0 FMUs with the three binaries a C host here can load, the headers,
+    the Linux host's CSV and the fmpy master's result of the same run."""
+    work = tmp_path_factory.mktemp("fmi3_host")
+    for m in LOOP:
+        build_native_fmu(m, work / "fmus", platforms=HOST_PLATFORMS, fmi=3)
+    inc = work / "include"
+    inc.mkdir()
+    for name in FMI_HEADERS[3]:
+        shutil.copy(FMI_HEADERS_DIR / name, inc)
+    sc = load_scenario(SHIPPED_DIR / "remus6dof_depth_heading.toml",
+                       overrides=[f"simulation.stop={HOST_STOP}"], fmu_dir=work / "fmus")
+    host = _zig("x86_64-linux-gnu.2.17", work / "fmi3_host", inc, "-ldl")
+    plan = write_plan(sc, work / "unzipped", work / "plan.txt", platform="x86_64-linux")
+    _host_run([str(host), str(plan), str(work / "linux.csv")],
+              env={"PATH": os.environ.get("PATH", "")})
+    master, f = master_for(sc)
+    try:
+        res = master.run(catch_signals=False)
+    finally:
+        f.close()
+    return sc, inc, work / "linux.csv", res
+
+
+def test_the_fmi3_c_host_gives_the_fmpy_masters_numbers(host_setup):
+    _sc, _inc, csv, res = host_setup
+    header, rows = _csv(csv)
+    assert res.status == "completed" and header == ["time", *res.columns]
+    assert rows.shape == (res.n_rows, len(res.columns) + 1) and rows.shape[0] > 200
+    np.testing.assert_allclose(rows[:, 1:], res.values, rtol=1e-12, atol=1e-300)
+
+
+def test_the_aarch64_linux_binaries_under_qemu_give_the_x86_numbers(host_setup, tmp_path):
+    qemu = shutil.which("qemu-aarch64")
+    sysroot = Path("/usr/aarch64-linux-gnu")
+    if qemu is None or not (sysroot / "lib" / "ld-linux-aarch64.so.1").exists():
+        pytest.skip("qemu-aarch64 or the aarch64 C library is missing (Debian: apt-get "
+                    "install qemu-user libc6-arm64-cross)")
+    sc, inc, linux_csv, _res = host_setup
+    host = _zig("aarch64-linux-gnu", tmp_path / "fmi3_host", inc, "-ldl")
+    plan = write_plan(sc, tmp_path / "fmus", tmp_path / "plan.txt", platform="aarch64-linux")
+    _host_run([qemu, "-L", str(sysroot), str(host), str(plan), str(tmp_path / "arm.csv")])
+    h_lin, lin = _csv(linux_csv)
+    h_arm, arm = _csv(tmp_path / "arm.csv")
+    assert h_arm == h_lin and arm.shape == lin.shape
+    np.testing.assert_allclose(arm, lin, rtol=1e-12, atol=1e-300)
+
+
+def test_the_windows_binaries_under_wine_give_the_linux_numbers(host_setup, tmp_path):
+    wine = shutil.which("wine") or shutil.which("wine64")
+    if wine is None:
+        pytest.skip("Wine is not installed (Debian: apt-get install wine64)")
+    sc, inc, linux_csv, _res = host_setup
+
+    def wine_path(p) -> str:
+        return "Z:" + str(p).replace("/", "\\")
+
+    host = _zig("x86_64-windows-gnu", tmp_path / "fmi3_host.exe", inc)
+    plan = write_plan(sc, tmp_path / "fmus", tmp_path / "plan.txt", platform="x86_64-windows",
+                      path_of=wine_path)
+    env = dict(os.environ, WINEPREFIX=str(tmp_path / "wineprefix"), WINEDEBUG="-all",
+               WINEDLLOVERRIDES="mscoree,mshtml=")
+    _host_run([wine, str(host), wine_path(plan), wine_path(tmp_path / "win.csv")], env=env)
+    h_lin, lin = _csv(linux_csv)
+    h_win, win = _csv(tmp_path / "win.csv")
+    assert h_win == h_lin and win.shape == lin.shape
+    np.testing.assert_allclose(win, lin, rtol=1e-12, atol=1e-300)
