@@ -314,6 +314,14 @@ def _host_run(cmd: list[str], env=None) -> None:
     assert r.returncode == 0, f"{cmd[0]}: exit {r.returncode}\n{r.stderr[-3000:]}"
 
 
+def _agree(a: np.ndarray, b: np.ndarray) -> None:
+    """Within 1e-12 relative, with a floor of 1e-12 times the column's scale (test_c_host's
+    rule: another platform's libm may differ in the last bits of a value near zero)."""
+    tol = 1e-12 * np.abs(b) + 1e-12 * np.maximum(np.abs(b).max(axis=0), 1.0)
+    err = np.abs(a - b)
+    assert np.all(err <= tol), f"worst error {float(np.max(err / tol)):.3g} x the tolerance"
+
+
 def _csv(path: Path) -> tuple[list[str], np.ndarray]:
     with open(path) as f:
         header = f.readline().strip().split(",")
@@ -350,7 +358,7 @@ def test_the_fmi3_c_host_gives_the_fmpy_masters_numbers(host_setup):
     header, rows = _csv(csv)
     assert res.status == "completed" and header == ["time", *res.columns]
     assert rows.shape == (res.n_rows, len(res.columns) + 1) and rows.shape[0] > 200
-    np.testing.assert_allclose(rows[:, 1:], res.values, rtol=1e-12, atol=1e-300)
+    _agree(rows[:, 1:], res.values)
 
 
 def test_the_aarch64_linux_binaries_under_qemu_give_the_x86_numbers(host_setup, tmp_path):
@@ -366,7 +374,7 @@ def test_the_aarch64_linux_binaries_under_qemu_give_the_x86_numbers(host_setup, 
     h_lin, lin = _csv(linux_csv)
     h_arm, arm = _csv(tmp_path / "arm.csv")
     assert h_arm == h_lin and arm.shape == lin.shape
-    np.testing.assert_allclose(arm, lin, rtol=1e-12, atol=1e-300)
+    _agree(arm, lin)
 
 
 def test_the_windows_binaries_under_wine_give_the_linux_numbers(host_setup, tmp_path):
@@ -387,4 +395,4 @@ def test_the_windows_binaries_under_wine_give_the_linux_numbers(host_setup, tmp_
     h_lin, lin = _csv(linux_csv)
     h_win, win = _csv(tmp_path / "win.csv")
     assert h_win == h_lin and win.shape == lin.shape
-    np.testing.assert_allclose(win, lin, rtol=1e-12, atol=1e-300)
+    _agree(win, lin)
