@@ -57,14 +57,17 @@ void fmu_vlog(Instance *inst, LogLevel level, const char *fmt, va_list ap) {
     if (inst->capturing && level == LOG_ERROR && inst->failed[0] == '\0') {
         const char *why = raw + n;
         const char *prefix = "initialization failed: ";
-        snprintf(inst->failed, sizeof inst->failed, "%s%s",
-                 strncmp(why, prefix, strlen(prefix)) == 0 ? "" : prefix, why);
+        size_t used = 0;
+        if (strncmp(why, prefix, strlen(prefix)) != 0) {
+            used = strlen(prefix);
+            memcpy(inst->failed, prefix, used);
+        }
+        size_t room = sizeof inst->failed - 1 - used, len = strlen(why);
+        memcpy(inst->failed + used, why, len < room ? len : room);
+        inst->failed[used + (len < room ? len : room)] = '\0';
     }
-    if (!inst->host->percent_is_format) {
-        inst->host->sink(inst, level, raw);
-        return;
-    }
-    escape_percent(raw, msg, sizeof msg);
+    if (inst->host->percent_is_format) escape_percent(raw, msg, sizeof msg);
+    else memcpy(msg, raw, sizeof raw); /* FMI 3.0: plain text */
     inst->host->sink(inst, level, msg);
 }
 
