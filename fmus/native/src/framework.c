@@ -66,7 +66,8 @@ void fmu_vlog(Instance *inst, LogLevel level, const char *fmt, va_list ap) {
         memcpy(inst->failed + used, why, len < room ? len : room);
         inst->failed[used + (len < room ? len : room)] = '\0';
     }
-    escape_percent(raw, msg, sizeof msg);
+    if (inst->host->percent_is_format) escape_percent(raw, msg, sizeof msg);
+    else memcpy(msg, raw, sizeof raw); /* FMI 3.0: plain text */
     inst->host->sink(inst, level, msg);
 }
 
