@@ -25,6 +25,7 @@ import ast
 import hashlib
 import html
 import importlib
+import os
 import importlib.util
 import re
 import struct
