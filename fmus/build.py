@@ -25,8 +25,8 @@ import ast
 import hashlib
 import html
 import importlib
-import os
 import importlib.util
+import os
 import re
 import struct
 import subprocess
