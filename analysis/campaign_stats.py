@@ -10,10 +10,22 @@ Conventions (docs/campaigns.md):
   interval is Student's t on the differences. ``win_rate`` is the share of
   samples where a is better (lower, unless the metric is listed in
   ``metrics.higher_is_better``), ties counting one half.
+  The paired difference also carries the two-sided p-value of the paired
+  t-test and ``significant`` (p < 0.05, i.e. the 95 % interval excludes 0).
+- Pass rates carry Wilson's 95 % score interval (``pass_ci95``): unlike the
+  normal approximation it stays inside [0, 1] and is not empty at 0 % or
+  100 %, which small campaigns give often.
 - Sensitivity: Spearman's rank correlation of each metric with each factor
-  (per variant, completed runs); with the sobol sampler, SALib's first-order
-  and total indices with 95 % bootstrap intervals (seeded by the campaign
-  seed, so repeatable).
+  (per variant, completed runs), as ``{rho, n, p, ci95, p_holm,
+  significant}``: ``p`` is scipy.stats.spearmanr's two-sided p-value; the
+  95 % interval is Fisher's z transform with Fieller's variance for rank
+  correlations, 1.06 / (n - 3); ``p_holm`` is Holm's step-down adjustment
+  over the factors tested for that variant and metric (a family-wise 5 %
+  level: with 47 factors and no effect, one is marked in 5 % of campaigns
+  at most, not 2.35 factors on average), and ``significant`` is
+  ``p_holm < 0.05``. With the sobol sampler, SALib's first-order and total
+  indices with 95 % bootstrap intervals (seeded by the campaign seed, so
+  repeatable).
 """
 
 from __future__ import annotations
@@ -24,6 +36,9 @@ import os
 from pathlib import Path
 
 import numpy as np
+
+ALPHA = 0.05  # the level of every interval (95 %) and test here
+FIELLER_VAR = 1.06  # Var(atanh(rho_s)) ~ 1.06 / (n - 3) for Spearman's rho (Fieller et al.)
 
 
 def _clean(x):
@@ -63,25 +78,79 @@ def paired(a: np.ndarray, b: np.ndarray, lower_is_better: bool = True) -> dict:
     d = a[ok] - b[ok]
     n = int(ok.sum())
     if n == 0:
-        return {"n": 0, "mean_diff": None, "ci95": [None, None], "win_rate": None}
+        return {"n": 0, "mean_diff": None, "ci95": [None, None], "p": None,
+                "significant": False, "win_rate": None}
     mean = float(np.mean(d))
+    p = None
     if n > 1:
-        half = float(stats.t.ppf(0.975, n - 1) * np.std(d, ddof=1) / math.sqrt(n))
+        sd = float(np.std(d, ddof=1))
+        half = float(stats.t.ppf(1 - ALPHA / 2, n - 1) * sd / math.sqrt(n))
+        if sd > 0:
+            p = float(stats.ttest_1samp(d, 0.0).pvalue)
+        else:  # every sample gives the same difference: certain if non-zero
+            p = 1.0 if mean == 0 else 0.0
     else:
         half = math.inf
     better = d < 0 if lower_is_better else d > 0
     win = (np.sum(better) + 0.5 * np.sum(d == 0)) / n
-    return {"n": n, "mean_diff": mean, "ci95": [mean - half, mean + half],
-            "win_rate": float(win)}
+    return {"n": n, "mean_diff": mean, "ci95": [mean - half, mean + half], "p": p,
+            "significant": p is not None and p < ALPHA, "win_rate": float(win)}
 
 
-def spearman(x: np.ndarray, y: np.ndarray) -> float | None:
+def wilson(k: int, n: int, z: float | None = None) -> tuple[float, float] | tuple[None, None]:
+    """Wilson's score interval for k successes in n trials (95 % unless z is given)."""
+    if n <= 0:
+        return (None, None)
+    if z is None:
+        from scipy import stats
+
+        z = float(stats.norm.ppf(1 - ALPHA / 2))
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> dict:
+    """rho, n, two-sided p and the Fisher-z 95 % interval over the pairs where both are finite."""
     from scipy import stats
 
     ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
-        return None
-    return float(stats.spearmanr(x[ok], y[ok]).statistic)
+    n = int(ok.sum())
+    out = {"rho": None, "n": n, "p": None, "ci95": [None, None]}
+    if n < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
+        return out
+    res = stats.spearmanr(x[ok], y[ok])
+    rho, p = float(res.statistic), float(res.pvalue)
+    out |= {"rho": rho, "p": p}
+    if n > 3:
+        z = math.atanh(min(max(rho, -1 + 1e-15), 1 - 1e-15))
+        half = float(stats.norm.ppf(1 - ALPHA / 2)) * math.sqrt(FIELLER_VAR / (n - 3))
+        out["ci95"] = [math.tanh(z - half), math.tanh(z + half)]
+    return out
+
+
+def holm(p: dict[str, float | None]) -> dict[str, float | None]:
+    """Holm's step-down adjusted p-values over the non-null entries (monotone, at most 1)."""
+    keys = sorted((k for k, v in p.items() if v is not None), key=lambda k: p[k])
+    m = len(keys)
+    out: dict[str, float | None] = {k: None for k in p}
+    running = 0.0
+    for i, k in enumerate(keys):
+        running = max(running, min(1.0, (m - i) * p[k]))
+        out[k] = running
+    return out
+
+
+def spearman_table(fac: dict[str, np.ndarray], y: np.ndarray) -> dict:
+    """spearman() of y with every factor, Holm-adjusted over the factors tested."""
+    rows = {f: spearman(x, y) for f, x in fac.items()}
+    adj = holm({f: r["p"] for f, r in rows.items()})
+    for f, r in rows.items():
+        r["p_holm"] = adj[f]
+        r["significant"] = adj[f] is not None and adj[f] < ALPHA
+    return rows
 
 
 def sobol_indices(plan, y: np.ndarray) -> dict:
@@ -112,7 +181,13 @@ def summarize(plan, runs) -> dict:
     higher = set(plan.campaign.metrics.higher_is_better)
     sampled = [f for f in plan.factors if not f.is_seed]
     out: dict = {"campaign": plan.name, "runs": plan.n_runs, "variants": {}, "pairs": [],
-                 "sensitivity": {"spearman": {}}}
+                 "sensitivity": {"spearman": {}},
+                 "methods": {"pass_ci95": "Wilson score interval, 95 %",
+                             "pairs": "paired t on a - b over common samples, 95 %",
+                             "spearman_ci95": "Fisher z, variance 1.06 / (n - 3), 95 %",
+                             "spearman_correction": "Holm over the factors per variant and "
+                                                    "metric, family-wise 5 %",
+                             "sobol_conf": "SALib bootstrap, 200 resamples, 95 %"}}
     by_variant: dict[str, dict[str, np.ndarray]] = {}
     for label in labels:
         sel = variant == label
@@ -129,15 +204,19 @@ def summarize(plan, runs) -> dict:
                  "failure_rate": float((st != "completed").mean()) if n else None,
                  "statuses": {s: int((st == s).sum()) for s in sorted(set(st))},
                  "pass_rate": None, "metrics": {}}
+        entry["pass_ci95"] = [None, None]
         if "pass" in cols:
-            entry["pass_rate"] = float(cols["pass"][sel].astype(bool).mean()) if n else None
+            k = int(cols["pass"][sel].astype(bool).sum())
+            entry["pass_rate"] = k / n if n else None
+            entry["passed"] = k
+            entry["pass_ci95"] = list(wilson(k, n))
         for m in plan.metric_names:
             entry["metrics"][m] = describe(vals[m], r)
         out["variants"][label] = entry
         # sensitivity: rank correlation with each sampled factor
         fac = {f.name: cols[f.name][sel][order].astype(float) for f in sampled}
         out["sensitivity"]["spearman"][label] = {
-            m: {f: spearman(fac[f], vals[m]) for f in fac} for m in plan.metric_names}
+            m: spearman_table(fac, vals[m]) for m in plan.metric_names}
     for i, a in enumerate(labels):
         for b in labels[i + 1:]:
             A, B = by_variant[a], by_variant[b]

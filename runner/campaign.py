@@ -286,6 +286,9 @@ def run_campaign(plan: CampaignPlan, out: str | Path, *, workers: int | None = N
     """
     stream = stream or sys.stderr
     workers = workers or os.cpu_count() or 1
+    from .campaign_warnings import say_warnings
+
+    say_warnings(plan, stream, prefix=f"campaign {plan.name}: ")
     store = CampaignStore(out, plan, resume=resume, force=force)
     try:
         return _run(plan, store, Path(out), workers, scheduler, security, save_runs, report,
@@ -485,4 +488,7 @@ def cli_validate_campaign(args) -> int:
           f"variant{'' if n == 1 else 's'} ({', '.join(plan.labels)}), {len(plan.factors)} "
           "factors, sampler "
           f"{plan.campaign.sampler}, {len(plan.metric_names)} metrics")
+    from .campaign_warnings import say_warnings
+
+    say_warnings(plan, sys.stderr, prefix=f"{args.scenario}: ")
     return 0
