@@ -32,6 +32,14 @@ def smallest_detectable_rho(n: int, k: int) -> float:
     return math.tanh(z * math.sqrt(FIELLER_VAR / (n - 3)))
 
 
+def samples_for_rho(rho: float, k: int) -> int:
+    """The fewest samples with which |rho| = rho reaches Holm's first step over k factors."""
+    n = 4
+    while smallest_detectable_rho(n, k) > rho:
+        n += 1
+    return n
+
+
 def campaign_warnings(plan) -> list[str]:
     """One sentence per thing the plan's samples or run length make impossible or weak."""
     out: list[str] = []
@@ -43,7 +51,9 @@ def campaign_warnings(plan) -> list[str]:
         if n < k:
             out.append(f"{n} samples for {k} sampled factors: fewer samples than factors, "
                        "a sensitivity ranking is noise (chance alone gives large |rho|); "
-                       f"use at least {max(4 * k, 30)} samples (runs = ...)")
+                       f"use runs = {max(k, samples_for_rho(0.5, k))} at least (no fewer "
+                       "samples than factors, and a |rho| of 0.5 then survives Holm's "
+                       "correction)")
         rho = smallest_detectable_rho(n, k)
         if n >= k and rho > WEAK_RHO:
             out.append(f"{n} samples for {k} factors: only |rho| above {rho:.2f} can survive "
@@ -54,12 +64,15 @@ def campaign_warnings(plan) -> list[str]:
         lo, hi = wilson(n // 2, n)
         out.append(f"{n} samples for a pass rate: its 95 % interval is up to "
                    f"{100 * (hi - lo):.0f} points wide")
-    variants = plan.variants or ()
+    # variants of one run length and transient are judged once, named only if they differ
+    groups: dict[tuple[float, float, float], list[str]] = {}
+    for v in plan.variants or ():
+        groups.setdefault((v.start, v.stop, v.metrics.transient), []).append(v.label)
     for name, crit in c.metrics.pass_.items():
         field = name.rsplit(".", 1)[-1]
-        for v in variants:
-            length = v.stop - v.start
-            where = f"{name} in variant {v.label}" if len(variants) > 1 else name
+        for (start, stop, transient), labels in groups.items():
+            length = stop - start
+            where = name if len(groups) == 1 else f"{name} in {', '.join(labels)}"
             if field in _TIME_FIELDS:
                 if crit.min is not None and crit.min > length:
                     out.append(f"pass criterion {where} >= {crit.min:g} s is impossible: "
@@ -69,16 +82,15 @@ def campaign_warnings(plan) -> list[str]:
                                f"{length:g} s: what comes after {length:g} s is never seen "
                                "and fails (a pass rate of 0 % if nothing settles by then); "
                                f"make the run at least {crit.max:g} s (simulation stop)")
-            if name.startswith(_JUDGED_KINDS) and v.metrics.transient >= v.stop:
+            if name.startswith(_JUDGED_KINDS) and transient >= stop:
                 out.append(f"pass criterion on {where}: the metrics' transient "
-                           f"({v.metrics.transient:g} s) is not before the stop time "
-                           f"({v.stop:g} s), nothing is judged and every run fails")
+                           f"({transient:g} s) is not before the stop time "
+                           f"({stop:g} s), nothing is judged and every run fails")
             if field in _FRACTIONS and ((crit.min is not None and crit.min > 1)
                                         or (crit.max is not None and crit.max < 0)):
                 out.append(f"pass criterion on {where}: a fraction lies in [0, 1]; "
                            "every run fails")
-    # one line per distinct sentence, in order (variants of one stop time say it once)
-    return list(dict.fromkeys(out))
+    return out
 
 
 def say_warnings(plan, stream, prefix: str = "") -> list[str]:
