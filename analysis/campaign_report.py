@@ -218,7 +218,8 @@ def sensitivity_figure(plan, summary, fig_dir: Path) -> list[Path]:
                            for f in names])
             sig = np.array([r[f]["significant"] for f in names])
             colors = np.where(sig, "tab:blue", "lightgrey")
-            ax.barh(yy, vals, color=colors, xerr=[vals - lo, hi - vals], capsize=2,
+            ax.barh(yy, vals, color=colors, xerr=np.clip([vals - lo, hi - vals], 0, None),
+                    capsize=2,
                     error_kw={"ecolor": "dimgrey", "lw": 0.8})
             ax.set_yticks(yy, [f"{f}{' *' if r[f]['significant'] else ''}" for f in names])
             for t, s_ in zip(ax.get_yticklabels(), sig, strict=True):
@@ -258,7 +259,8 @@ def pass_rate_figure(plan, summary, fig_dir: Path) -> list[Path]:
     hi = np.array([x["pass_ci95"][1] for x in v])
     fig, ax = plt.subplots(figsize=(6, 0.45 * len(labels) + 1.6))
     yy = np.arange(len(labels))
-    ax.barh(yy, 100 * rate, xerr=[100 * (rate - lo), 100 * (hi - rate)], capsize=3,
+    err = np.clip([100 * (rate - lo), 100 * (hi - rate)], 0, None)  # rounding
+    ax.barh(yy, 100 * rate, xerr=err, capsize=3,
             color="tab:green", alpha=0.7)
     ax.set_yticks(yy, [f"{lb} ({x['passed']}/{x['n']})" for lb, x in zip(labels, v,
                                                                              strict=True)])

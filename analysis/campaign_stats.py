@@ -109,7 +109,8 @@ def wilson(k: int, n: int, z: float | None = None) -> tuple[float, float] | tupl
     den = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    # at k = 0 (k = n) the bound is 0 (1) exactly; rounding would leave 1e-17 there
+    return (0.0 if k == 0 else max(0.0, centre - half), 1.0 if k == n else min(1.0, centre + half))
 
 
 def spearman(x: np.ndarray, y: np.ndarray) -> dict:
