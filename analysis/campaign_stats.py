@@ -17,7 +17,11 @@ Conventions (docs/campaigns.md):
   100 %, which small campaigns give often.
 - Sensitivity: Spearman's rank correlation of each metric with each factor
   (per variant, completed runs), as ``{rho, n, p, ci95, p_holm,
-  significant}``: ``p`` is scipy.stats.spearmanr's two-sided p-value; the
+  significant}``: ``p`` is scipy.stats.spearmanr's two-sided p-value (its
+  t approximation) from ``EXACT_BELOW`` samples on; below that, and without
+  ties, the exact permutation p-value over every ordering (the t
+  approximation gives p = 0 at |rho| = 1, which 6 samples give one factor
+  in 360 by chance: 46 factors would mark one in 8 campaigns). The
   95 % interval is Fisher's z transform with Fieller's variance for rank
   correlations, 1.06 / (n - 3); ``p_holm`` is Holm's step-down adjustment
   over the factors tested for that variant and metric (a family-wise 5 %
@@ -39,6 +43,26 @@ import numpy as np
 
 ALPHA = 0.05  # the level of every interval (95 %) and test here
 FIELLER_VAR = 1.06  # Var(atanh(rho_s)) ~ 1.06 / (n - 3) for Spearman's rho (Fieller et al.)
+EXACT_BELOW = 10  # exact permutation p-values below this many samples (9! orderings at most)
+_NULL: dict[int, np.ndarray] = {}
+
+
+def _null_rho(n: int) -> np.ndarray:
+    """Spearman's rho of 1..n against every permutation of 1..n (sorted)."""
+    if n not in _NULL:
+        from itertools import permutations
+
+        perms = np.array(list(permutations(range(n))), dtype=np.int64)
+        d2 = ((perms - np.arange(n)) ** 2).sum(axis=1)
+        _NULL[n] = np.sort(1 - 6 * d2 / (n * (n * n - 1)))
+    return _NULL[n]
+
+
+def exact_spearman_p(rho: float, n: int) -> float:
+    """Two-sided permutation p-value of rho over n untied pairs: the share of orderings with
+    |rho| at least as large."""
+    null = np.abs(_null_rho(n))
+    return float(np.mean(null >= abs(rho) - 1e-12))
 
 
 def _clean(x):
@@ -114,7 +138,8 @@ def wilson(k: int, n: int, z: float | None = None) -> tuple[float, float] | tupl
 
 
 def spearman(x: np.ndarray, y: np.ndarray) -> dict:
-    """rho, n, two-sided p and the Fisher-z 95 % interval over the pairs where both are finite."""
+    """rho, n, two-sided p and the Fisher-z 95 % interval over the pairs where both are finite
+    (p exact by permutation below EXACT_BELOW untied pairs)."""
     from scipy import stats
 
     ok = np.isfinite(x) & np.isfinite(y)
@@ -124,9 +149,12 @@ def spearman(x: np.ndarray, y: np.ndarray) -> dict:
         return out
     res = stats.spearmanr(x[ok], y[ok])
     rho, p = float(res.statistic), float(res.pvalue)
+    untied = len(np.unique(x[ok])) == n and len(np.unique(y[ok])) == n
+    if n < EXACT_BELOW and untied:
+        p = exact_spearman_p(rho, n)
     out |= {"rho": rho, "p": p}
-    if n > 3:
-        z = math.atanh(min(max(rho, -1 + 1e-15), 1 - 1e-15))
+    if n > 3 and abs(rho) < 1:  # at |rho| = 1 Fisher's z is infinite: no interval
+        z = math.atanh(rho)
         half = float(stats.norm.ppf(1 - ALPHA / 2)) * math.sqrt(FIELLER_VAR / (n - 3))
         out["ci95"] = [math.tanh(z - half), math.tanh(z + half)]
     return out

@@ -112,6 +112,27 @@ def test_spearman_p_equals_scipys_and_the_t_closed_form():
     assert r["p"] == pytest.approx(2 * stats.t.sf(abs(t), 21), rel=1e-9)
 
 
+def test_few_samples_get_the_exact_permutation_p_not_the_t_approximation():
+    x = np.arange(6.0)
+    r = spearman(x, x ** 3)  # rho = 1: scipy's t approximation says p = 0
+    assert r["rho"] == 1.0 and stats.spearmanr(x, x ** 3).pvalue == 0.0
+    assert r["p"] == pytest.approx(2 / math.factorial(6), rel=1e-12)  # the orderings 1..6, 6..1
+    assert r["ci95"] == [None, None]
+    # with 46 factors, Holm does not mark it: 46 * 2 / 720 > 0.05
+    rows = spearman_table({"a": x, **{f"n{i}": np.roll(x, i) for i in range(1, 46)}}, x ** 3)
+    assert not rows["a"]["significant"]
+    # 8 untied samples: against every ordering counted directly
+    rng = np.random.default_rng(2)
+    x8, y8 = rng.permutation(8).astype(float), rng.permutation(8).astype(float)
+    r8 = spearman(x8, y8)
+    from itertools import permutations
+
+    null = np.array([1 - 6 * sum((i - j) ** 2 for i, j in enumerate(pm)) / (8 * 63)
+                     for pm in permutations(range(8))])
+    assert r8["p"] == pytest.approx(np.mean(np.abs(null) >= abs(r8["rho"]) - 1e-12), rel=1e-12)
+    assert r8["p"] != pytest.approx(stats.spearmanr(x8, y8).pvalue, rel=1e-3)
+
+
 def test_spearman_interval_is_fisher_z_with_fiellers_variance():
     rng = np.random.default_rng(1)
     x = rng.normal(size=12)
