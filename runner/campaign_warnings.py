@@ -20,6 +20,7 @@ _TIME_FIELDS = ("settling_time", "completion_time")
 # metrics that are judged after [metrics] transient: none exist when it covers the run
 _JUDGED_KINDS = ("errors.", "circles.", "paths.")
 _FRACTIONS = ("judged_fraction", "saturated_fraction")
+_JUDGED_FIELDS = ("rms", "max", "mean")  # the fields computed after the transient only
 
 
 def smallest_detectable_rho(n: int, k: int) -> float:
@@ -68,6 +69,13 @@ def campaign_warnings(plan) -> list[str]:
     groups: dict[tuple[float, float, float], list[str]] = {}
     for v in plan.variants or ():
         groups.setdefault((v.start, v.stop, v.metrics.transient), []).append(v.label)
+    judged = [m for m in plan.metric_names
+              if m.startswith(_JUDGED_KINDS) and m.rsplit(".", 1)[-1] in _JUDGED_FIELDS]
+    for (_start, stop, transient), labels in groups.items():
+        if judged and transient >= stop:
+            where = "" if len(groups) == 1 else f" in {', '.join(labels)}"
+            out.append(f"the metrics' transient ({transient:g} s) is not before the stop time "
+                       f"({stop:g} s){where}: {', '.join(judged)} will have no value")
     for name, crit in c.metrics.pass_.items():
         field = name.rsplit(".", 1)[-1]
         for (start, stop, transient), labels in groups.items():

@@ -17,13 +17,14 @@ from remus_cosim.scenarios.schema import Metrics
 
 
 def _plan(n: int, k: int, stop: float = 20.0, transient: float = 0.0, sampler="random",
-          passes=None):
+          passes=None, metrics=()):
     factors = tuple(SimpleNamespace(name=f"f{i}", is_seed=False) for i in range(k))
     campaign = SimpleNamespace(sampler=sampler, metrics=SimpleNamespace(
         pass_={m: Pass(**c) for m, c in (passes or {}).items()}))
     variant = SimpleNamespace(label="v", start=0.0, stop=stop,
                               metrics=Metrics(transient=transient))
-    return SimpleNamespace(n_runs=n, factors=factors, campaign=campaign, variants=(variant,))
+    return SimpleNamespace(n_runs=n, factors=factors, campaign=campaign, variants=(variant,),
+                           metric_names=tuple(metrics))
 
 
 def test_fewer_samples_than_factors_is_said():
@@ -73,6 +74,14 @@ def test_impossible_minimum_time_and_transient_covering_the_run_are_said():
     assert len(ws) == 1 and "transient (25 s)" in ws[0]
     assert campaign_warnings(_plan(200, 2, transient=5.0,
                                    passes={"errors.depth.rms_all": {"max": 1.0}})) == []
+
+
+def test_collected_metrics_judged_after_the_stop_are_said():
+    ws = campaign_warnings(_plan(200, 2, transient=130.0, metrics=(
+        "errors.depth.rms", "errors.depth.rms_all", "settling.depth.settling_time")))
+    assert ws == ["the metrics' transient (130 s) is not before the stop time (20 s): "
+                  "errors.depth.rms will have no value"]
+    assert campaign_warnings(_plan(200, 2, transient=10.0, metrics=("errors.depth.rms",))) == []
 
 
 def test_few_samples_for_a_pass_rate_are_said():
