@@ -55,6 +55,18 @@ def metric_label(m: str) -> str:
     return f"{m} [{unit}]" if unit else m
 
 
+def trace_label(s: str) -> str:
+    """A trace signal with its unit: eta[1..3] m, eta[4..6] rad, the error signals m or rad."""
+    import re
+
+    hit = re.search(r"eta(?:_d)?\[(\d)\]$", s)
+    if hit:
+        return f"{s} [{'m' if int(hit.group(1)) <= 3 else 'rad'}]"
+    if s.startswith(("error.", "cross_track.")):
+        return f"{s} [m or rad, as the metric's signals]"
+    return s
+
+
 def criterion_text(plan) -> str:
     """The pass criterion as one line: 'a <= 60, b >= 0.5' (runs that fail count as failing)."""
     parts = []
@@ -121,7 +133,7 @@ def envelope_figures(plan, traces, fig_dir: Path) -> list[Path]:
                 (line,) = ax.plot(times, mid, label=f"{short} median (n = {n})")
                 ax.fill_between(times, lo, hi, alpha=0.2, color=line.get_color(),
                                 label=f"{short} 5th-95th percentile")
-            ax.set_ylabel(s)
+            ax.set_ylabel(trace_label(s))
             ax.set_title(f"{s}: median and 5th-95th percentile band over the runs"
                          f"{f' ({head})' if head else ''}", fontsize=9)
             ax.grid(True, alpha=0.3)
@@ -160,7 +172,8 @@ def metric_figures(plan, runs, summary, fig_dir: Path) -> list[Path]:
         rho = {f: r for f, r in rows.items() if r.get("rho") is not None}
         top = sorted((f for f in sampled if f in rho), key=lambda f: -abs(rho[f]["rho"]))[:3]
         if top:
-            fig, axes = plt.subplots(1, len(top), figsize=(4 * len(top), 3.2), squeeze=False)
+            fig, axes = plt.subplots(1, len(top), figsize=(5 * len(top), 3.4), squeeze=False,
+                                     sharey=True)
             for ax, f in zip(axes[0], top, strict=True):
                 x = runs.column(f).to_numpy().astype(float)
                 for label in plan.labels:
@@ -168,10 +181,10 @@ def metric_figures(plan, runs, summary, fig_dir: Path) -> list[Path]:
                     ax.scatter(x[sel], y[sel], s=8, alpha=0.6, label=label)
                 r = rho[f]
                 mark = "" if r["significant"] else ", not significant"
-                ax.set_xlabel(f"{f}\nrho {r['rho']:+.2f} in {plan.labels[0]} (n = {r['n']}, "
-                              f"Holm p {r['p_holm']:.2g}{mark})", fontsize=8)
-                ax.set_ylabel(metric_label(m))
+                ax.set_xlabel(f"{f}\nrho {r['rho']:+.2f} in {plan.labels[0]}, n = {r['n']}\n"
+                              f"Holm p {r['p_holm']:.2g}{mark}", fontsize=8)
                 ax.grid(True, alpha=0.3)
+            axes[0][0].set_ylabel(metric_label(m))
             axes[0][0].legend(fontsize=7)
             fig.suptitle(f"{m} against the factors of largest |rho|", fontsize=9)
             out.append(_save(fig, fig_dir / f"scatter_{_safe(m)}.png"))
@@ -237,9 +250,12 @@ def sensitivity_figure(plan, summary, fig_dir: Path) -> list[Path]:
             ax.set_xlabel("Spearman rank correlation rho, 95 % interval (Fisher z);\n"
                           "blue, *: Holm-adjusted p < 0.05 over all "
                           f"{len(rho.get(m, {}))} factors; grey: not; red dotted: "
-                          "chance level, one factor", fontsize=8)
-            ax.set_title(f"{m}: rank correlation with the factors\n({label}, n = {n} runs, "
-                         f"{n_sig} of {len(rho.get(m, {}))} factors survive the correction)",
+                          "about the 5 % chance level of one factor", fontsize=8)
+            k = len(rho.get(m, {}))
+            shown = f"the {len(names)} largest |rho| of {k} factors" if len(names) < k \
+                else f"{k} factors"
+            ax.set_title(f"{m}: rank correlation with {shown}\n({label}, n = {n} of {n_runs} "
+                         f"runs with a value; {n_sig} of {k} factors survive the correction)",
                          fontsize=9)
         out.append(_save(fig, fig_dir / f"sensitivity_{_safe(m)}.png"))
     return out

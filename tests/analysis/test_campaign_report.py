@@ -14,6 +14,7 @@ from remus_cosim.analysis.campaign_report import (
     metric_label,
     pass_rate_figure,
     sensitivity_figure,
+    trace_label,
 )
 from remus_cosim.analysis.campaign_stats import summarize
 from remus_cosim.runner.campaign_spec import Pass
@@ -73,6 +74,8 @@ def test_units_and_criterion_text():
         "settling.heading.settling_time [s]"
     assert metric_label("settling.depth.overshoot_percent").endswith("[%]")
     assert metric_label("weights.W.max") == "weights.W.max"
+    assert trace_label("plant.eta[3]") == "plant.eta[3] [m]"
+    assert trace_label("plant.eta[6]") == "plant.eta[6] [rad]"
     plan = SimpleNamespace(campaign=SimpleNamespace(metrics=SimpleNamespace(pass_={
         "a.b.c": Pass(max=60.0), "d.e.f": Pass(min=0.5, max=2.0)})))
     assert criterion_text(plan) == "a.b.c <= 60, 0.5 <= d.e.f <= 2"
