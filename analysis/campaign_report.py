@@ -400,10 +400,13 @@ def build_html(plan, summary, figures: list[Path]) -> str:
            "img{max-width:48%;margin:4px;border:1px solid #eee}</style></head><body>",
            f"<h1>campaign {html.escape(plan.name)}</h1>",
            f"<p>{html.escape(plan.campaign.description)}</p>",
-           f"<p>{plan.n_runs} samples ({plan.campaign.sampler}, seed {plan.campaign.seed}) x "
+           f"<p>{plan.n_runs} samples ({plan.campaign.sampler}) x {len(plan.labels)} variants "
+           f"({html.escape(', '.join(plan.labels))}), {len(plan.factors)} factors.</p>",
+           *answer_html(plan, summary),
+           f"<h2>The design</h2><p>{plan.n_runs} samples ({plan.campaign.sampler}, "
+           f"seed {plan.campaign.seed}) x "
            f"{len(plan.labels)} variants; factors: "
            f"{html.escape(', '.join(f.name for f in plan.factors)) or 'none'}</p>"]
-    out += answer_html(plan, summary)
     out.append("<h2>Variants</h2><table><tr><th>variant</th><th>runs</th><th>completed</th>"
                "<th>failure rate</th><th>pass rate</th></tr>")
     for label, v in summary["variants"].items():

@@ -47,7 +47,7 @@ def _case():
 def test_the_page_opens_with_pass_rates_differences_and_surviving_sensitivities():
     plan, summary = _case()
     page = build_html(plan, summary, [])
-    assert page.index("The answer") < page.index("<h2>Variants")
+    assert page.index("The answer") < page.index("The design") < page.index("<h2>Variants")
     answer = "\n".join(answer_html(plan, summary))
     assert "errors.depth.rms &lt;= 1" in answer and "Wilson" in answer
     k = summary["variants"]["a"]["passed"]
