@@ -79,3 +79,27 @@ def test_units_and_criterion_text():
     plan = SimpleNamespace(campaign=SimpleNamespace(metrics=SimpleNamespace(pass_={
         "a.b.c": Pass(max=60.0), "d.e.f": Pass(min=0.5, max=2.0)})))
     assert criterion_text(plan) == "a.b.c <= 60, 0.5 <= d.e.f <= 2"
+
+
+def test_sobol_indices_are_drawn_with_their_intervals(tmp_path):
+    plan, summary = _case()
+    m = plan.metric_names[0]
+    summary["sensitivity"]["sobol"] = {"a": {m: {
+        "signal": {"S1": 0.7, "S1_conf": 0.05, "ST": 0.75, "ST_conf": 0.06},
+        "noise0": {"S1": 0.0, "S1_conf": 0.02, "ST": 0.01, "ST_conf": 0.01}}}}
+    import matplotlib.axes
+
+    seen = []
+    real = matplotlib.axes.Axes.barh
+
+    def spy(self, *a, **kw):
+        seen.append(kw.get("xerr"))
+        return real(self, *a, **kw)
+
+    matplotlib.axes.Axes.barh = spy
+    try:
+        files = sensitivity_figure(plan, summary, tmp_path)
+    finally:
+        matplotlib.axes.Axes.barh = real
+    assert [f.name for f in files] == [f"sensitivity_{m}.png"]
+    assert seen == [[0.06, 0.01], [0.05, 0.02]]  # ST then S1, ordered by ST
