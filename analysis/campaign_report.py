@@ -1,11 +1,16 @@
 """A campaign's figures and its one-page ``campaign.html``.
 
-Figures (``figures/*.png``): per trace signal, the median and the p5-p95
-band over time for each variant (the envelope); per metric, histograms per
-variant; the metric against its most influential factors (largest
-|Spearman|); the sensitivity ranking; for a grid over two factors, a heat
-map of each metric's median. ``campaign.html`` embeds them (base64) with the
-summary tables, so it is one self-contained file.
+Figures (``figures/*.png``): the pass rate per variant with its Wilson
+interval and the criterion; per trace signal, the median and the 5th-95th
+percentile band over time for each variant (the envelope); per metric,
+histograms per variant; the metric against its most influential factors
+(largest |Spearman|); the sensitivity ranking with the intervals, the
+factors that survive Holm's correction in colour and the rest grey (Sobol
+indices with their bootstrap intervals as error bars); for a grid over two
+factors, a heat map of each metric's median. Every figure names n and the
+variants. ``campaign.html`` opens with the answer (pass rates, significant
+paired differences, surviving sensitivities), then the tables and the
+figures (base64), so it is one self-contained file.
 """
 
 from __future__ import annotations
