@@ -28,7 +28,7 @@ def test_a_run_that_kills_its_worker_twice_is_crashed_and_the_campaign_goes_on(
                     f'sampler = "grid"\n[factors]\nx = {LEVELS}\n[metrics]\ncollect = ["y"]\n')
     out = tmp_path / "out"
     status = main(["campaign", str(path), "--out", str(out), "--workers", str(workers),
-                   "--quiet", "--no-report"])
+                   "--quiet", "--no-report", "--allow-function", "worker_deaths:die_on"])
     captured = capsys.readouterr()
     assert status == 0, captured.err
     assert (deaths / "died_once").exists()  # the run of x = 4 did kill a worker once
