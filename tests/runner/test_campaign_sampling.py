@@ -130,12 +130,12 @@ def test_sensitivity_ranks_by_spearman_not_pearson():
     x = np.linspace(0.0, 1.0, 50)
     y = np.exp(8.0 * x)
     assert stats.pearsonr(x, y).statistic < 0.8  # a linear correlation would say so
-    assert spearman(x, y) == pytest.approx(1.0, abs=1e-12)
-    assert spearman(x, -y ** 3) == pytest.approx(-1.0, abs=1e-12)
+    assert spearman(x, y)["rho"] == pytest.approx(1.0, abs=1e-12)
+    assert spearman(x, -y ** 3)["rho"] == pytest.approx(-1.0, abs=1e-12)
     # ranks: one outlier does not move it
     z = x.copy()
     z[-1] = 1e9
-    assert spearman(x, z) == pytest.approx(1.0, abs=1e-12)
+    assert spearman(x, z)["rho"] == pytest.approx(1.0, abs=1e-12)
 
 
 def test_sobol_indices_of_ishigami_match_the_analytic_values(tmp_path):

@@ -170,7 +170,7 @@ def test_set_can_swap_a_components_fmu(tmp_path, fmu_dir):
 def test_info_prints_the_interface(fmu_dir, capsys):
     assert main(["info", "RemusPlant", "--fmu-dir", str(fmu_dir)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("RemusPlant  (FMI 2.0, GUID {fake-RemusPlant}")
+    assert out.startswith("RemusPlant  (python kind, FMI 2.0, GUID {fake-RemusPlant}")
     assert "inputs:" in out and "outputs:" in out
     assert "  propeller_rpm            Real     continuous [rpm] = 0.0" in out
     assert main(["info", "Nope", "--fmu-dir", str(fmu_dir)]) == 2
